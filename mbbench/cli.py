@@ -1,0 +1,126 @@
+"""The ``mbbench`` command: a thin layer over functions that the tests call directly.
+
+User mistakes (:class:`~mbbench.errors.MbbenchError`) print as one line on stderr and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+
+from mbbench import catalog, d4rl_io, storage
+from mbbench.errors import MbbenchError
+
+EXIT_USER_ERROR = 2
+
+
+def _cmd_datasets(args: argparse.Namespace) -> None:
+    ids = storage.list_datasets(args.prefix)
+    print(f"datasets under {storage.datasets_root()}:")
+    if not ids:
+        print("  (none; try `mbbench import FILE --id ID` or `mbbench info toy`)")
+        return
+    rows = [storage.read_summary(i) for i in ids]
+    width = max(len(r["id"]) for r in rows)
+    sha_len = 64 if args.full_sha else 12
+    print(f"  {'id':<{width}}  {'episodes':>8}  {'steps':>10}  labels  sha256")
+    for r in rows:
+        labels = "yes" if r["labels_present"] else "no"
+        print(f"  {r['id']:<{width}}  {r['episodes']:>8}  {r['steps']:>10}  {labels:<6}  "
+              f"{r['sha256'][:sha_len]}")
+
+
+def _cmd_info(args: argparse.Namespace) -> None:
+    data = catalog.load_dataset(args.id, verify=args.verify)
+    summary = data.summary()
+    meta = data.metadata
+    print(f"dataset     {catalog.canonical_id(args.id)}")
+    for key in ("task", "env_id", "preset", "variant"):
+        if key in meta:
+            print(f"{key:<11} {meta[key]}")
+    for key, value in summary.items():
+        if key != "episodes_per_label":
+            print(f"{key:<11} {value}" if len(key) < 12 else f"{key} {value}")
+    print(f"sha256      {data.sha256()}" + ("  (verified)" if args.verify else ""))
+    policies = meta.get("policies", [])
+    if summary["episodes_per_label"]:
+        print("behaviours:")
+        print(f"  {'label':>5}  {'episodes':>8}  {'policy':<16} {'tier':<13} mean_return")
+        for label, count in summary["episodes_per_label"].items():
+            policy = policies[label] if label < len(policies) else {}
+            ret = policy.get("mean_return")
+            print(f"  {label:>5}  {count:>8}  {str(policy.get('policy_id', '-')):<16} "
+                  f"{str(policy.get('tier', '-')):<13} "
+                  f"{'-' if ret is None else f'{ret:.1f}'}")
+    if args.json:
+        print(json.dumps({**summary, "metadata": meta}, indent=2, default=str))
+
+
+def _cmd_import(args: argparse.Namespace) -> None:
+    data = d4rl_io.read_d4rl_file(args.file, trust_pickle=args.trust_pickle)
+    if args.task:
+        data = data.with_metadata(task=args.task)
+    path = storage.save_dataset(data, args.id, overwrite=args.overwrite)
+    print(f"imported {args.file} as {args.id}: {data.n_episodes} episodes, "
+          f"{data.n_transitions} transitions, sha256 {data.sha256()[:12]} -> {path}")
+
+
+def _cmd_export(args: argparse.Namespace) -> None:
+    data = catalog.load_dataset(args.id)
+    d4rl_io.write_npz(data, args.file)
+    print(f"exported {catalog.canonical_id(args.id)} to {args.file}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mbbench",
+        description="Benchmark for clustering multi-behaviour offline RL datasets.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def add(name: str, func: Callable[[argparse.Namespace], None], help_text: str):
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.set_defaults(func=func)
+        return p
+
+    p = add("datasets", _cmd_datasets, "list local datasets (id, episodes, steps, labels, sha256)")
+    p.add_argument("--prefix", default="", help="only ids starting with this")
+    p.add_argument("--full-sha", action="store_true", help="print the whole sha256")
+
+    p = add("info", _cmd_info, "summarise one dataset (a local id or a built-in: toy, ...)")
+    p.add_argument("id")
+    p.add_argument("--verify", action="store_true", help="recompute and check the sha256")
+    p.add_argument("--json", action="store_true", help="also print summary and metadata as JSON")
+
+    p = add("import", _cmd_import, "import a D4RL-style .npz (or trusted pickle) as a dataset")
+    p.add_argument("file")
+    p.add_argument("--id", required=True, help="dataset id, e.g. user/hopper/mine-v0")
+    p.add_argument("--task", help="task name to record (e.g. hopper)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
+    p.add_argument("--trust-pickle", action="store_true",
+                   help="allow reading pickled .npy/.pkl files (runs code from the file!)")
+
+    p = add("export", _cmd_export, "export a dataset to a D4RL-style .npz")
+    p.add_argument("id")
+    p.add_argument("file")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        args.func(args)
+    except MbbenchError as exc:
+        print(f"mbbench {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        print(f"mbbench {args.command}: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

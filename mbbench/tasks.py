@@ -1,0 +1,127 @@
+"""The task table: every number that decides a dataset, in one place a reader can diff.
+
+Each task names its environment, its domain, the reference returns used for normalised scores
+(and where they come from), and one recipe per preset: the algorithm, training budget, seeds,
+exploration noise and collection budget. The generator reads these and has no constants of its
+own.
+
+Presets:
+  * ``smoke``: seconds to minutes, for integration tests; policies are barely trained.
+  * ``standard``: the published board; PPO everywhere so that it is computable on a 2-core CPU.
+  * ``paper``: the paper's algorithms (appendix I, Table 7) and sizes (3M transitions per
+    dataset, i.e. 500k per policy), for big machines or a Ray cluster.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from mbbench.errors import MbbenchError
+
+PRESETS = ("smoke", "standard", "paper")
+VARIANTS = ("mixed", "imbalanced", "noisy")
+DOMAINS = ("locomotion", "hand", "toy")
+
+D4RL_SOURCE = "D4RL infos.py REF_MIN_SCORE / REF_MAX_SCORE"
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """How one preset builds one task's dataset."""
+
+    algorithm: str  # stable-baselines3 algorithm: "PPO", "SAC" or "TD3"
+    train_steps: int  # environment steps of training per seed
+    n_seeds: int  # training seeds (the paper: 6, one behaviour policy per seed)
+    checkpoint_every: int  # environment steps between evaluated checkpoints
+    eval_episodes: int  # episodes per checkpoint evaluation of the deterministic policy
+    transitions_per_policy: int  # collection budget per behaviour policy (whole episodes)
+    exploration_sigma: float  # std of the Gaussian noise added to the deterministic action
+    n_envs: int = 4  # vectorised environments for training and collection
+
+
+@dataclass(frozen=True)
+class Task:
+    """One benchmark task: its environment, reference returns and per-preset recipes."""
+
+    name: str  # short name used in dataset ids: mbbench/<name>/<preset>-<variant>-v0
+    env_id: str  # Gymnasium id
+    domain: str  # "locomotion", "hand" or "toy"
+    ref_random: float | None  # return of a uniformly random policy (normalised score 0)
+    ref_expert: float | None  # return of an expert policy (normalised score 1)
+    ref_source: str  # where the two reference numbers come from
+    recipes: dict[str, Recipe] = field(default_factory=dict)
+    notes: str = ""
+
+    def recipe(self, preset: str) -> Recipe:
+        if preset not in self.recipes:
+            raise MbbenchError(
+                f"task {self.name!r} has no preset {preset!r}; known: {', '.join(self.recipes)}"
+            )
+        return self.recipes[preset]
+
+    def normalised_score(self, returns):
+        """(return - random) / (expert - random), as D4RL; None where no reference exists."""
+        if self.ref_random is None or self.ref_expert is None:
+            return None
+        return (returns - self.ref_random) / (self.ref_expert - self.ref_random)
+
+
+def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int) -> dict[str, Recipe]:
+    """The three presets of a task. Standard budgets are provisional until generation lands."""
+    return {
+        "smoke": Recipe("PPO", 8_192, 6, 4_096, 2, 2_000, 0.2),
+        "standard": Recipe("PPO", standard_steps, 6, standard_steps // 10, 5, 100_000, 0.2),
+        "paper": Recipe(paper_algorithm, 1_000_000, 6, 50_000, 10, 500_000, paper_sigma, 1),
+    }
+
+
+_ADROIT_NOTE = (
+    "gymnasium-robotics AdroitHand*-v1: the dense reward of Door and Hammer has a sign error in "
+    "its hand-to-object term (it rewards moving away); datasets record the env version used."
+)
+
+TASKS: dict[str, Task] = {
+    task.name: task
+    for task in [
+        Task("halfcheetah", "HalfCheetah-v5", "locomotion", -280.178953, 12135.0, D4RL_SOURCE,
+             _recipes("SAC", 0.15, 300_000)),
+        Task("hopper", "Hopper-v5", "locomotion", -20.272305, 3234.3, D4RL_SOURCE,
+             _recipes("TD3", 0.2, 300_000)),
+        Task("walker2d", "Walker2d-v5", "locomotion", 1.629008, 4592.3, D4RL_SOURCE,
+             _recipes("SAC", 0.15, 300_000)),
+        Task("ant", "Ant-v5", "locomotion", -325.6, 3879.7, D4RL_SOURCE,
+             _recipes("SAC", 0.2, 300_000)),
+        Task("humanoid", "Humanoid-v5", "locomotion", None, None,
+             "D4RL has no humanoid references; normalised scores are not reported",
+             _recipes("SAC", 0.2, 300_000)),
+        Task("hammer", "AdroitHandHammer-v1", "hand", -274.856578, 12794.134825156867,
+             D4RL_SOURCE, _recipes("SAC", 0.2, 1_000_000), _ADROIT_NOTE),
+        Task("door", "AdroitHandDoor-v1", "hand", -56.512833, 2880.5693087298737,
+             D4RL_SOURCE, _recipes("TD3", 0.2, 1_000_000), _ADROIT_NOTE),
+        Task("pen", "AdroitHandPen-v1", "hand", 96.262799, 3076.8331017826877,
+             D4RL_SOURCE, _recipes("SAC", 0.2, 1_000_000)),
+        Task("toy", "mbbench/PointMass-v0", "toy", None, None,
+             "synthetic task (mbbench.datasets.toy); no reference returns"),
+    ]
+}
+
+
+def get_task(name: str) -> Task:
+    """Look a task up by its short name, with a clear error listing the known ones."""
+    key = name.lower()
+    if key not in TASKS:
+        raise MbbenchError(f"unknown task {name!r}; known tasks: {', '.join(TASKS)}")
+    return TASKS[key]
+
+
+def check_preset(preset: str) -> str:
+    if preset not in PRESETS:
+        raise MbbenchError(f"unknown preset {preset!r}; known presets: {', '.join(PRESETS)}")
+    return preset
+
+
+def dataset_id(task: str, preset: str, variant: str) -> str:
+    """The Minari id of a benchmark dataset."""
+    if variant not in VARIANTS:
+        raise MbbenchError(f"unknown variant {variant!r}; known variants: {', '.join(VARIANTS)}")
+    return f"mbbench/{get_task(task).name}/{preset}-{variant}-v0"

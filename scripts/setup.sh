@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# Create .venv and install mbbench with its test extra. The CPU build of torch is installed
+# first (it lies on these machines' disk), so no multi-GB CUDA build is pulled in.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PYTHON=${PYTHON:-python3.11}
+command -v "$PYTHON" >/dev/null || PYTHON=python3
+if [ ! -x .venv/bin/python ]; then
+  "$PYTHON" -m venv .venv
+fi
+.venv/bin/python -m pip install -q --upgrade pip 2>&1 | grep -v "^WARNING: Location" || true
+.venv/bin/python -m pip install -q "torch==2.13.0" 2>&1 | grep -v "^WARNING: Location" || true
+.venv/bin/python -m pip install -q -e ".[test,lint]" 2>&1 | grep -v "^WARNING: Location" || true
+.venv/bin/python -c "import mbbench, torch; print('mbbench', mbbench.__version__, 'torch', torch.__version__)"

@@ -1,0 +1,49 @@
+"""Shared fixtures: every test gets its own empty Minari datasets root."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mbbench.data import Trajectories
+from mbbench.datasets.toy import ToyConfig, make_toy_dataset
+
+
+@pytest.fixture(autouse=True)
+def datasets_root(tmp_path, monkeypatch):
+    root = tmp_path / "minari"
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
+    return root
+
+
+@pytest.fixture(scope="session")
+def toy() -> Trajectories:
+    """The default toy dataset: 6 behaviours x 40 episodes."""
+    return make_toy_dataset()
+
+
+@pytest.fixture(scope="session")
+def small_toy() -> Trajectories:
+    """A tiny toy dataset for IO tests."""
+    return make_toy_dataset(ToyConfig(n_behaviours=3, episodes_per_behaviour=4, min_length=5,
+                                      max_length=9, seed=3))
+
+
+def make_arrays(lengths=(3, 2), obs_dim=2, act_dim=1, seed=0) -> dict[str, np.ndarray]:
+    """Keyword arguments of a small valid Trajectories with the given episode lengths."""
+    rng = np.random.default_rng(seed)
+    n = sum(lengths)
+    starts = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    obs = rng.standard_normal((n, obs_dim)).astype(np.float32)
+    ends = np.zeros(n, dtype=bool)
+    ends[starts[1:] - 1] = True
+    return {
+        "observations": obs,
+        "actions": rng.standard_normal((n, act_dim)).astype(np.float32),
+        "rewards": rng.standard_normal(n).astype(np.float32),
+        "next_observations": rng.standard_normal((n, obs_dim)).astype(np.float32),
+        "terminations": np.zeros(n, dtype=bool),
+        "truncations": ends,
+        "episode_starts": starts,
+        "labels": np.arange(len(lengths), dtype=np.int64),
+    }
