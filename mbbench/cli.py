@@ -9,6 +9,7 @@ import argparse
 import json
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from mbbench import catalog, d4rl_io, storage
 from mbbench.errors import MbbenchError
@@ -73,6 +74,70 @@ def _cmd_export(args: argparse.Namespace) -> None:
     print(f"exported {catalog.canonical_id(args.id)} to {args.file}")
 
 
+def _cmd_methods(args: argparse.Namespace) -> None:
+    from mbbench.methods.registry import describe_methods
+
+    for row in describe_methods():
+        print(f"{row['name']}  [{row['track']}]  from {row['source']}")
+        if row["summary"]:
+            print(f"    {row['summary']}")
+        params = ", ".join(f"{k}={v!r}" for k, v in row["params"].items()) or "(none)"
+        print(f"    params: {params}")
+
+
+def _seeds(args: argparse.Namespace) -> list[int]:
+    if args.seeds < 1:
+        raise MbbenchError(f"--seeds must be >= 1, got {args.seeds}")
+    return list(range(args.first_seed, args.first_seed + args.seeds))
+
+
+def _cmd_run(args: argparse.Namespace) -> None:
+    from mbbench.benchmark.run import format_rows, run_benchmark, split_params
+    from mbbench.methods.base import parse_param_list
+    from mbbench.methods.registry import get_method
+
+    names = [m.strip() for m in args.method.split(",") if m.strip()]
+    classes = [get_method(name) for name in names]
+    params = split_params(classes, parse_param_list(args.param))
+    rows = run_benchmark(
+        names, catalog.resolve_many(args.dataset), _seeds(args), params, args.results,
+        workers=args.workers, backend=args.backend, time_limit=args.time_limit,
+        force=args.force, progress=not args.quiet,
+    )
+    print(format_rows(rows))
+    print(f"results: {args.results}")
+
+
+def _cmd_leaderboard(args: argparse.Namespace) -> None:
+    from mbbench.leaderboard import publish
+
+    results = args.results or sorted(str(p) for p in Path("leaderboard/results").glob("*.jsonl"))
+    if not results:
+        raise MbbenchError("no results files given and none in leaderboard/results/")
+    target = publish(results, args.out)
+    print(f"wrote {target}")
+    if args.print:
+        print(target.read_text())
+
+
+def _cmd_demo(args: argparse.Namespace) -> None:
+    from mbbench.benchmark.run import run_benchmark
+    from mbbench.leaderboard import load_rows, publish, render_markdown
+    from mbbench.methods.registry import available_methods
+
+    out = Path(args.out)
+    results = out / "results.jsonl"
+    datasets = ["toy", "toy-imbalanced", "toy-noisy"]
+    print(f"mbbench demo: {len(available_methods())} methods x {len(datasets)} built-in toy "
+          f"datasets x {args.seeds} seeds -> {results}")
+    run_benchmark(list(available_methods()), datasets, list(range(args.seeds)), results=results,
+                  workers=args.workers, progress=True)
+    target = publish([results], out)
+    text = render_markdown(load_rows([results]), figure=None)
+    print(text.split("## Estimated number of clusters")[0].rstrip())
+    print(f"\nfull leaderboard: {target} (figure: {out / 'ari.png'})")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mbbench",
@@ -105,6 +170,35 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("export", _cmd_export, "export a dataset to a D4RL-style .npz")
     p.add_argument("id")
     p.add_argument("file")
+
+    add("methods", _cmd_methods, "list registered clustering methods: track, params, source")
+
+    p = add("run", _cmd_run, "evaluate methods on datasets over seeds; append rows to a store")
+    p.add_argument("--method", required=True, help="method name(s), comma-separated")
+    p.add_argument("--dataset", required=True,
+                   help="dataset id(s), comma-separated, built-in names (toy, toy-noisy, ...) "
+                        "or 'all' (every local mbbench dataset)")
+    p.add_argument("--seeds", type=int, default=1, help="number of seeds (default 1)")
+    p.add_argument("--first-seed", type=int, default=0, help="seeds run from this one")
+    p.add_argument("--param", action="append", metavar="KEY=VALUE",
+                   help="hyperparameter for every method that has KEY; METHOD:KEY=VALUE for one")
+    p.add_argument("--results", default="runs/results.jsonl", help="results store (JSON lines)")
+    p.add_argument("--workers", type=int, default=1, help="parallel worker processes")
+    p.add_argument("--backend", default="loky", choices=["loky", "ray"],
+                   help="joblib backend; ray needs the ray extra")
+    p.add_argument("--time-limit", type=float, default=None, help="seconds per run")
+    p.add_argument("--force", action="store_true", help="recompute rows already in the store")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    p = add("leaderboard", _cmd_leaderboard, "render the markdown leaderboard from results")
+    p.add_argument("--results", nargs="*", help="results files (default leaderboard/results/*)")
+    p.add_argument("--out", default="leaderboard", help="folder for README.md and the figure")
+    p.add_argument("--print", action="store_true", help="also print the markdown")
+
+    p = add("demo", _cmd_demo, "run every method on the built-in toy datasets, print the board")
+    p.add_argument("--seeds", type=int, default=2)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--out", default="runs/demo", help="folder for results and leaderboard")
     return parser
 
 

@@ -237,8 +237,12 @@ class Trajectories:
         """Hash of the arrays (not the metadata), in :data:`CANONICAL_ORDER`.
 
         Each array contributes its name, little-endian dtype string and shape, then its bytes in
-        C order and little-endian byte order, so the hash is the same on every platform.
+        C order and little-endian byte order, so the hash is the same on every platform. The
+        arrays are treated as immutable, so the hash is computed once and cached.
         """
+        cached = self.__dict__.get("_sha256")
+        if cached is not None:
+            return cached
         digest = hashlib.sha256()
         for name in CANONICAL_ORDER:
             array = getattr(self, name)
@@ -246,7 +250,8 @@ class Trajectories:
             header = f"{name}|{little.str}|{','.join(map(str, array.shape))}\n"
             digest.update(header.encode())
             digest.update(memoryview(np.ascontiguousarray(array, dtype=little)).cast("B"))
-        return digest.hexdigest()
+        self.__dict__["_sha256"] = digest.hexdigest()
+        return self.__dict__["_sha256"]
 
     def summary(self) -> dict[str, Any]:
         """Sizes and label counts, for `mbbench info` and logs."""

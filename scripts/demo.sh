@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Set up (scripts/setup.sh) and run the main job on the built-in toy dataset.
+# Set up (scripts/setup.sh), then the main job: every registered method on the built-in toy
+# datasets (mixed, imbalanced, noisy), printing the leaderboard.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 export MPLBACKEND=Agg
-.venv/bin/mbbench info toy
+.venv/bin/mbbench demo "$@"

@@ -91,7 +91,7 @@ def make_toy_dataset(config: ToyConfig | None = None, variant: str = "mixed") ->
         for k in range(config.n_behaviours)
     ]
     mixed = mixed.with_metadata(
-        task="toy", env_id=TOY_ENV_ID, preset="toy", variant="mixed",
+        task="toy", env_id=TOY_ENV_ID, preset="default", variant="mixed",
         policies=policies, toy_config=asdict(config),
     )
     return build_variant(mixed, variant, rng)

@@ -1,0 +1,101 @@
+"""The paper's three K-means baselines (section 6.1); all are told the true K.
+
+K-means on millions of rows stays fast by fitting on a random subsample of at most
+``max_fit_samples`` rows (``n_init`` restarts) and then assigning every row to its nearest
+centroid, one vectorised pass. With the default 100k rows the centroids of a few well-populated
+clusters are estimated to within sampling noise.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sklearn.cluster import KMeans
+
+from mbbench.data import Trajectories
+from mbbench.errors import MbbenchError
+from mbbench.features import standardise, taat
+from mbbench.methods.base import ClusteringMethod
+from mbbench.methods.registry import register_method
+
+
+def kmeans_labels(
+    features: np.ndarray, n_clusters: int, seed: int, n_init: int, max_fit_samples: int
+) -> np.ndarray:
+    """K-means fitted on at most ``max_fit_samples`` rows, then predicted for all rows."""
+    rng = np.random.default_rng(seed)
+    n_clusters = min(n_clusters, features.shape[0])
+    fit_rows = features
+    if features.shape[0] > max_fit_samples:
+        fit_rows = features[rng.choice(features.shape[0], max_fit_samples, replace=False)]
+    model = KMeans(n_clusters, n_init=n_init, random_state=int(rng.integers(2**31 - 1)))
+    model.fit(fit_rows)
+    return model.predict(features)
+
+
+class _KMeansBaseline(ClusteringMethod):
+    """K-means on a feature matrix that subclasses define."""
+
+    needs_k = True
+
+    def __init__(self, n_init: int = 10, max_fit_samples: int = 100_000,
+                 standardize: bool = False):
+        self.n_init = n_init  # K-means restarts; the best inertia wins
+        self.max_fit_samples = max_fit_samples  # rows used to fit the centroids
+        self.standardize = standardize  # zero-mean unit-variance features before K-means
+
+    def features(self, data: Trajectories) -> np.ndarray:
+        raise NotImplementedError
+
+    def fit_predict(self, data, n_clusters=None, seed=0):
+        if n_clusters is None or n_clusters < 1:
+            raise MbbenchError(f"{self.name} needs n_clusters >= 1 (given-K track)")
+        features = self.features(data)
+        if self.standardize:
+            features = standardise(features)
+        return kmeans_labels(features, n_clusters, seed, self.n_init, self.max_fit_samples)
+
+
+@register_method
+class KMeansActions(_KMeansBaseline):
+    """K-means on every action (paper's "KM + a"); labels per transition."""
+
+    name = "kmeans-actions"
+
+    def features(self, data):
+        return data.actions
+
+
+@register_method
+class KMeansTransitions(_KMeansBaseline):
+    """K-means on concatenated (s, a, s', r) (paper's "KM + (s,a,s',r)"); per transition.
+
+    Standardised by default: states, actions and rewards have unrelated units, and without it
+    the largest-valued state dimensions decide the clusters alone.
+    """
+
+    name = "kmeans-transitions"
+
+    def __init__(self, n_init: int = 10, max_fit_samples: int = 100_000,
+                 standardize: bool = True):
+        super().__init__(n_init, max_fit_samples, standardize)
+
+    def features(self, data):
+        return np.concatenate(
+            [data.observations, data.actions, data.next_observations, data.rewards[:, None]],
+            axis=1,
+        )
+
+
+@register_method
+class KMeansTAAT(_KMeansBaseline):
+    """K-means on each trajectory's mean action, TAAT (paper's "KM + TAAT"); per episode."""
+
+    name = "kmeans-taat"
+
+    def __init__(self, n_init: int = 10, max_fit_samples: int = 100_000,
+                 standardize: bool = False, feature: str = "mean"):
+        super().__init__(n_init, max_fit_samples, standardize)
+        self.feature = feature  # TAAT kind: mean (eq. 3), geomean (appendix G) or std-l1
+
+    def features(self, data):
+        return taat(data, self.feature)

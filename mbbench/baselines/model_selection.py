@@ -1,0 +1,86 @@
+"""Baselines that estimate K by standard model selection on TAAT.
+
+They answer whether the paper's deep method beats simple, well-known ways to choose K.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sklearn.cluster import HDBSCAN
+from sklearn.mixture import GaussianMixture
+
+from mbbench.baselines.dbscan import noise_as_cluster
+from mbbench.features import standardise, taat
+from mbbench.methods.base import ClusteringMethod
+from mbbench.methods.registry import register_method
+
+
+@register_method
+class GMMBICTAAT(ClusteringMethod):
+    """Gaussian mixture on TAAT, K in 1..max_k chosen by the lowest BIC."""
+
+    name = "gmm-bic-taat"
+    needs_k = False
+
+    def __init__(self, max_k: int = 12, covariance_type: str = "diag", n_init: int = 3,
+                 min_points_per_component: int = 5, variance_floor: float = 1e-2,
+                 standardize: bool = False, feature: str = "mean"):
+        self.max_k = max_k  # largest number of components tried
+        self.covariance_type = covariance_type  # "diag" keeps BIC's penalty sane in 20+ dims
+        self.n_init = n_init  # EM restarts per K
+        self.min_points_per_component = min_points_per_component  # K <= n / this
+        self.variance_floor = variance_floor  # added variance, as a share of the mean variance
+        self.standardize = standardize  # standardise TAAT first
+        self.feature = feature  # TAAT kind
+
+    def fit_predict(self, data, n_clusters=None, seed=0):
+        features = taat(data, self.feature)
+        if self.standardize:
+            features = standardise(features)
+        n = features.shape[0]
+        if n < 2:
+            return np.zeros(n, dtype=np.int64)
+        rng = np.random.default_rng(seed)
+        # Without a floor, BIC rewards components that shrink onto single points.
+        reg_covar = max(self.variance_floor * float(features.var(axis=0).mean()), 1e-12)
+        largest_k = max(1, min(self.max_k, n // self.min_points_per_component))
+        best_bic, best_model = np.inf, None
+        for k in range(1, largest_k + 1):
+            model = GaussianMixture(k, covariance_type=self.covariance_type, n_init=self.n_init,
+                                    reg_covar=reg_covar, random_state=int(rng.integers(2**31 - 1)))
+            model.fit(features)
+            bic = model.bic(features)
+            if bic < best_bic:
+                best_bic, best_model = bic, model
+        return best_model.predict(features)
+
+
+@register_method
+class HDBSCANTAAT(ClusteringMethod):
+    """HDBSCAN on TAAT (scikit-learn's); noise points are returned as one extra cluster."""
+
+    name = "hdbscan-taat"
+    needs_k = False
+
+    def __init__(self, min_cluster_share: float = 0.02, min_cluster_floor: int = 5,
+                 min_samples: int | None = None, standardize: bool = False,
+                 feature: str = "mean"):
+        self.min_cluster_share = min_cluster_share  # smallest cluster, as a share of episodes
+        self.min_cluster_floor = min_cluster_floor  # ...but never fewer episodes than this
+        self.min_samples = min_samples  # density smoothing; None = min_cluster_size
+        self.standardize = standardize  # standardise TAAT first
+        self.feature = feature  # TAAT kind
+
+    def fit_predict(self, data, n_clusters=None, seed=0):
+        features = taat(data, self.feature)
+        if self.standardize:
+            features = standardise(features)
+        n = features.shape[0]
+        size = max(round(self.min_cluster_share * n), self.min_cluster_floor, 2)
+        if n < size:  # too few episodes to form two clusters: one cluster
+            return np.zeros(n, dtype=np.int64)
+        model = HDBSCAN(min_cluster_size=size, min_samples=self.min_samples, copy=True)
+        labels = model.fit_predict(features)
+        if labels.max() < 0:  # all noise: no density structure, one cluster
+            return np.zeros(n, dtype=np.int64)
+        return noise_as_cluster(labels)

@@ -1,0 +1,116 @@
+"""`mbbench run`: evaluate methods x datasets x seeds, store every row, skip finished ones."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from mbbench import catalog, storage
+from mbbench.benchmark.evaluate import Job, result_key, run_job
+from mbbench.benchmark.results import ResultStore
+from mbbench.benchmark.runner import run_parallel
+from mbbench.errors import MbbenchError
+from mbbench.methods.base import ClusteringMethod, coerce_params
+from mbbench.methods.registry import get_method
+
+DEFAULT_RESULTS = Path("runs/results.jsonl")
+
+
+def dataset_sha256(dataset_id: str) -> str:
+    """The stored hash of a local dataset, or the hash of a built-in one (cheap to rebuild)."""
+    if storage.exists(dataset_id):
+        return storage.read_summary(dataset_id)["sha256"]
+    return catalog.load_dataset(dataset_id).sha256()
+
+
+def split_params(
+    classes: Sequence[type[ClusteringMethod]], raw: dict[str, str]
+) -> dict[str, dict[str, Any]]:
+    """Assign ``key=value`` (every method that has ``key``) and ``method:key=value`` params."""
+    per_method: dict[str, dict[str, str]] = {cls.name: {} for cls in classes}
+    for key, value in raw.items():
+        scope, sep, name = key.rpartition(":")
+        if sep:
+            if scope not in per_method:
+                raise MbbenchError(f"--param {key}: method {scope!r} is not being run")
+            per_method[scope][name] = value
+            continue
+        owners = [cls.name for cls in classes if name in cls.param_defaults()]
+        if not owners:
+            raise MbbenchError(f"--param {key}: no method being run has a hyperparameter {key!r}")
+        for owner in owners:
+            per_method[owner][name] = value
+    return {cls.name: coerce_params(cls, per_method[cls.name]) for cls in classes}
+
+
+def run_benchmark(
+    methods: Sequence[str | type[ClusteringMethod]],
+    datasets: Sequence[str],
+    seeds: Sequence[int] = (0,),
+    params: dict[str, dict[str, Any]] | None = None,
+    results: str | Path | None = DEFAULT_RESULTS,
+    workers: int = 1,
+    backend: str = "loky",
+    time_limit: float | None = None,
+    force: bool = False,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Evaluate every (method, dataset, seed); return the rows of this run, cached ones too.
+
+    Rows already in ``results`` with status ok are not recomputed unless ``force``; every new
+    row is appended to ``results`` as soon as it arrives (None: keep rows in memory only).
+    """
+    classes = [get_method(m) if isinstance(m, str) else m for m in methods]
+    params = params or {}
+    ids = [catalog.canonical_id(d) for d in datasets]
+    shas = {d: dataset_sha256(d) for d in ids}
+    store = ResultStore(results) if results is not None else None
+    done = {} if store is None or force else {
+        result_key(r): r for r in store.read() if r.get("status") == "ok"
+    }
+    jobs, rows = [], []
+    for cls in classes:
+        method_params = params.get(cls.name, {})
+        full_params = cls(**method_params).get_params()
+        for dataset in ids:
+            for seed in seeds:
+                key = (cls.name, json.dumps(full_params, sort_keys=True, default=str),
+                       shas[dataset], seed)
+                if key in done:
+                    rows.append({**done[key], "cached": True})
+                    continue
+                method = cls.name if _is_registered(cls) else cls
+                jobs.append(Job(method, dataset, seed, method_params, time_limit))
+    for row in run_parallel(run_job, jobs, workers=workers, backend=backend,
+                            progress=progress, desc="evaluating"):
+        if store is not None:
+            store.append(row)
+        rows.append(row)
+    return rows
+
+
+def _is_registered(cls: type[ClusteringMethod]) -> bool:
+    try:
+        return get_method(cls.name) is cls
+    except MbbenchError:
+        return False
+
+
+def format_rows(rows: Sequence[dict[str, Any]]) -> str:
+    """A plain-text table of result rows for the terminal."""
+    header = (f"{'method':<20} {'dataset':<34} {'seed':>4} {'status':<7} {'ARI':>6} "
+              f"{'ARI-ep':>6} {'NMI':>6} {'K':>7} {'time s':>7}")
+    lines = [header, "-" * len(header)]
+    for r in sorted(rows, key=lambda r: (r.get("dataset", ""), r["method"], r.get("seed", 0))):
+        if r.get("status") == "ok":
+            k = f"{r['k_estimated']}/{r['k_true']}"
+            cells = (f"{r['ari']:6.3f} {r['ari_episode']:6.3f} {r['nmi']:6.3f} {k:>7} "
+                     f"{r['time_s']:7.2f}")
+        else:
+            cells = f"failed: {r.get('error')}"
+        status = "cached" if r.get("cached") else r.get("status", "?")
+        lines.append(f"{r['method']:<20} {r.get('dataset', ''):<34} {r.get('seed', ''):>4} "
+                     f"{status:<7} {cells}")
+    return "\n".join(lines)

@@ -1,0 +1,318 @@
+"""Result rows -> the markdown leaderboard and its figure.
+
+Tables: one ARI table per variant (datasets as rows, methods as columns, mean ± std over seeds,
+domain and overall averages as in the paper's Table 1), the estimated number of clusters, the
+runtime and peak memory, failures with their reasons, and the paper's published numbers beside
+ours.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mbbench.atomic import atomic_path, write_text_atomic
+from mbbench.benchmark.results import ResultStore, latest_rows
+from mbbench.errors import MbbenchError
+from mbbench.methods.registry import available_methods
+from mbbench.tasks import TASKS, VARIANTS
+
+METHOD_ORDER = ("kmeans-actions", "kmeans-transitions", "kmeans-taat", "dbscan-taat",
+                "gmm-bic-taat", "hdbscan-taat", "behaviour-aware")
+DOMAIN_ORDER = ("locomotion", "hand", "toy", "other")
+FIGURE_NAME = "ari.png"
+
+#: The paper's Table 1 (ARI), columns: KM+a, KM+(s,a,s',r), KM+TAAT, DBSCAN+TAAT, ours,
+#: ours on imbalanced, ours on noisy.
+PAPER_TABLE1 = {
+    "ant": (0.086, 0.089, 0.866, 0.223, 0.971, 0.963, 0.971),
+    "halfcheetah": (0.102, 0.104, 0.818, 0.143, 0.992, 0.985, 0.972),
+    "hopper": (0.036, 0.034, 0.991, 0.502, 0.999, 1.000, 0.993),
+    "walker2d": (0.067, 0.035, 0.964, 0.389, 0.993, 0.989, 0.965),
+    "humanoid": (0.379, 0.298, 0.991, 0.286, 1.000, 0.976, 0.982),
+    "hammer": (0.298, 0.215, 0.656, 0.001, 0.985, 0.988, 0.982),
+    "door": (0.423, 0.475, 0.913, 0.019, 0.992, 0.989, 0.993),
+    "pen": (0.274, 0.028, 0.519, 0.035, 0.984, 0.937, 0.969),
+}
+PAPER_COLUMNS = (
+    ("KM+a", "kmeans-actions", "mixed"),
+    ("KM+(s,a,s',r)", "kmeans-transitions", "mixed"),
+    ("KM+TAAT", "kmeans-taat", "mixed"),
+    ("DBSCAN+TAAT", "dbscan-taat", "mixed"),
+    ("paper's method", "behaviour-aware", "mixed"),
+    ("imbalanced", "behaviour-aware", "imbalanced"),
+    ("noisy", "behaviour-aware", "noisy"),
+)
+
+
+def load_rows(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
+    """Rows of every results file, the latest per measurement."""
+    rows: list[dict[str, Any]] = []
+    for path in paths:
+        if not Path(path).exists():
+            raise MbbenchError(f"{path}: no such results file")
+        rows.extend(ResultStore(path).read())
+    return latest_rows(rows)
+
+
+def _column_label(method: str, params: dict[str, Any], track: str) -> str:
+    cls = available_methods().get(method)
+    defaults = cls.param_defaults() if cls is not None else {}
+    changed = {k: v for k, v in params.items() if defaults.get(k, object()) != v}
+    label = method + (" (" + ", ".join(f"{k}={v}" for k, v in sorted(changed.items())) + ")"
+                      if changed and cls is not None else "")
+    if params.get("selection") == "oracle":
+        label += " ‡"
+    if track == "given-k":
+        label += " †"
+    return label
+
+
+def _dataset_label(row: dict[str, Any]) -> str:
+    task, preset = row.get("task"), row.get("preset")
+    return f"{task} ({preset})" if task and preset else str(row.get("dataset"))
+
+
+def _domain(row: dict[str, Any]) -> str:
+    task = TASKS.get(str(row.get("task")))
+    return task.domain if task is not None else "other"
+
+
+def _method_sort_key(column: tuple[str, str]) -> tuple:
+    method = column[0]
+    rank = METHOD_ORDER.index(method) if method in METHOD_ORDER else len(METHOD_ORDER)
+    return (rank, method, column[1])
+
+
+class _Grid:
+    """ARI (and other fields) grouped by variant, dataset and method column."""
+
+    def __init__(self, rows: Iterable[dict[str, Any]]):
+        self.values: dict[tuple, list[dict[str, Any]]] = defaultdict(list)
+        self.failures: list[dict[str, Any]] = []
+        self.labels: dict[tuple[str, str], str] = {}
+        self.domains: dict[str, str] = {}
+        self.tasks: dict[str, tuple[str | None, str | None]] = {}
+        for row in rows:
+            column = (row["method"], json.dumps(row.get("params", {}), sort_keys=True))
+            self.labels.setdefault(column, _column_label(row["method"], row.get("params", {}),
+                                                         row.get("track", "estimates-k")))
+            if row.get("status") != "ok":
+                self.failures.append(row)
+                continue
+            dataset = _dataset_label(row)
+            self.domains[dataset] = _domain(row)
+            self.tasks[dataset] = (row.get("task"), row.get("preset"))
+            variant = row.get("variant") or "mixed"
+            self.values[(variant, dataset, column)].append(row)
+
+    def variants(self) -> list[str]:
+        present = {key[0] for key in self.values}
+        return [v for v in VARIANTS if v in present] + sorted(present - set(VARIANTS))
+
+    def datasets(self, variant: str) -> list[str]:
+        names = {key[1] for key in self.values if key[0] == variant}
+        return sorted(names, key=lambda d: (DOMAIN_ORDER.index(self.domains[d]), d))
+
+    def columns(self, variant: str | None = None) -> list[tuple[str, str]]:
+        cols = {key[2] for key in self.values if variant is None or key[0] == variant}
+        return sorted(cols, key=_method_sort_key)
+
+    def field(self, variant: str, dataset: str, column: tuple, name: str) -> np.ndarray:
+        return np.array([r[name] for r in self.values.get((variant, dataset, column), [])
+                         if r.get(name) is not None], dtype=np.float64)
+
+
+def _mean_std(values: np.ndarray, digits: int = 3) -> str:
+    if values.size == 0:
+        return "—"
+    if values.size == 1:
+        return f"{values[0]:.{digits}f}"
+    return f"{values.mean():.{digits}f} ± {values.std(ddof=0):.{digits}f}"
+
+
+def _table(header: Sequence[str], body: Sequence[Sequence[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in body]
+    return lines
+
+
+def _ari_table(grid: _Grid, variant: str) -> list[str]:
+    columns = grid.columns(variant)
+    datasets = grid.datasets(variant)
+    body = []
+    means: dict[tuple, dict[str, float]] = defaultdict(dict)
+    for dataset in datasets:
+        cells = []
+        for column in columns:
+            ari = grid.field(variant, dataset, column, "ari")
+            cells.append(_mean_std(ari))
+            if ari.size:
+                means[column][dataset] = float(ari.mean())
+        body.append([dataset] + cells)
+    groups = [(d, [x for x in datasets if grid.domains[x] == d]) for d in DOMAIN_ORDER]
+    groups = [(d, members) for d, members in groups if members]
+    if len(datasets) > 1:
+        for name, members in groups + [("overall", datasets)]:
+            if len(members) < 2 and name != "overall":
+                continue
+            cells = []
+            for column in columns:
+                got = [means[column][d] for d in members if d in means[column]]
+                mark = "" if len(got) == len(members) else f" ({len(got)}/{len(members)})"
+                cells.append(f"**{np.mean(got):.3f}**{mark}" if got else "—")
+            body.append([f"**{name} average**"] + cells)
+    return _table(["dataset"] + [grid.labels[c] for c in columns], body)
+
+
+def _k_table(grid: _Grid) -> list[str]:
+    body = []
+    for variant in grid.variants():
+        columns = grid.columns(variant)
+        for dataset in grid.datasets(variant):
+            k_true = next((r["k_true"] for c in columns
+                           for r in grid.values.get((variant, dataset, c), [])), "?")
+            cells = [_mean_std(grid.field(variant, dataset, c, "k_estimated"), 1)
+                     for c in columns]
+            body.append([f"{dataset} · {variant}", str(k_true)] + cells)
+    columns = grid.columns()
+    return _table(["dataset · variant", "true K"] + [grid.labels[c] for c in columns], body)
+
+
+def _runtime_table(grid: _Grid) -> list[str]:
+    columns = grid.columns()
+    body = []
+    for variant in grid.variants():
+        for dataset in grid.datasets(variant):
+            cells = []
+            for column in columns:
+                t = grid.field(variant, dataset, column, "time_s")
+                mem = grid.field(variant, dataset, column, "peak_memory_mb")
+                cells.append("—" if t.size == 0 else
+                             f"{t.mean():.2f} s" + (f" / {mem.max():.0f} MB" if mem.size else ""))
+            body.append([f"{dataset} · {variant}"] + cells)
+    return _table(["dataset · variant"] + [grid.labels[c] for c in columns], body)
+
+
+def _paper_table(grid: _Grid) -> list[str]:
+    body = []
+    for task, paper in PAPER_TABLE1.items():
+        cells = []
+        for (_, method, variant), published in zip(PAPER_COLUMNS, paper, strict=True):
+            ours = _ours(grid, task, method, variant)
+            cells.append(f"{published:.3f} / {ours}")
+        body.append([task] + cells)
+    header = ["dataset"] + [label for label, _, _ in PAPER_COLUMNS]
+    return _table(header, body)
+
+
+def _ours(grid: _Grid, task: str, method: str, variant: str) -> str:
+    """Our ARI for the task, from the biggest preset we have (paper > standard > smoke)."""
+    for preset in ("paper", "standard", "smoke"):
+        dataset = next((d for d, (t, p) in grid.tasks.items() if t == task and p == preset), None)
+        if dataset is None:
+            continue
+        for column in grid.columns(variant):
+            if column[0] == method and "oracle" not in grid.labels[column]:
+                ari = grid.field(variant, dataset, column, "ari")
+                if ari.size:
+                    return f"{ari.mean():.3f}" + ("" if preset == "standard" else f" ({preset})")
+    return "—"
+
+
+def render_markdown(rows: Sequence[dict[str, Any]], figure: str | None = FIGURE_NAME,
+                    sources: Sequence[str] = ()) -> str:
+    """The leaderboard page for ``rows`` (use :func:`latest_rows` first)."""
+    if not rows:
+        raise MbbenchError("no result rows to build a leaderboard from")
+    grid = _Grid(rows)
+    seeds = sorted({r.get("seed") for r in rows if r.get("seed") is not None})
+    lines = [
+        "# mbbench leaderboard",
+        "",
+        f"Built from {len(rows)} result rows"
+        + (f" ({', '.join(sources)})" if sources else "")
+        + f"; {len(seeds)} seed(s) per (method, dataset).",
+        "",
+        "Score: **ARI over transitions** (episode labels broadcast to their steps), mean ± std "
+        "over seeds. † = *given K* track: the method was told the true number of behaviours. "
+        "‡ = oracle: hyperparameters chosen with the ground-truth labels. Methods without a "
+        "mark estimate K themselves. One hyperparameter setting per method for all datasets.",
+        "",
+    ]
+    for variant in grid.variants():
+        lines += [f"## ARI: {variant}", ""] + _ari_table(grid, variant) + [""]
+    if figure:
+        lines += [f"![ARI per dataset and method]({figure})", ""]
+    lines += ["## Estimated number of clusters", "",
+              "Mean over seeds of the number of clusters each method returned.", ""]
+    lines += _k_table(grid) + [""]
+    lines += ["## Runtime", "", "Wall time of `fit_predict` (mean over seeds) / peak extra "
+              "resident memory (max over seeds).", ""]
+    lines += _runtime_table(grid) + [""]
+    lines += ["## Beside the paper (Table 1)", "",
+              "Each cell: the paper's published ARI / ours (standard preset unless marked). "
+              "Our datasets are regenerated with other policies (see `mbbench/tasks.py`), so "
+              "the numbers compare methods, not datasets.", ""]
+    lines += _paper_table(grid) + [""]
+    if grid.failures:
+        lines += ["## Failed runs", ""]
+        lines += _table(["method", "dataset", "seed", "reason"], [
+            [r["method"], str(r.get("dataset")), str(r.get("seed")),
+             str(r.get("error")).replace("|", "\\|")]
+            for r in grid.failures
+        ]) + [""]
+    return "\n".join(lines)
+
+
+def render_figure(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
+    """Grouped bar chart of mean ARI per dataset and method, one panel per variant."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    grid = _Grid(rows)
+    variants = grid.variants()
+    if not variants:
+        raise MbbenchError("no successful rows to plot")
+    fig, axes = plt.subplots(len(variants), 1, figsize=(10, 3.2 * len(variants)), squeeze=False)
+    for ax, variant in zip(axes[:, 0], variants, strict=True):
+        datasets, columns = grid.datasets(variant), grid.columns(variant)
+        width = 0.8 / max(len(columns), 1)
+        for i, column in enumerate(columns):
+            means = [grid.field(variant, d, column, "ari") for d in datasets]
+            heights = [m.mean() if m.size else 0.0 for m in means]
+            errors = [m.std() if m.size else 0.0 for m in means]
+            ax.bar(np.arange(len(datasets)) + i * width, heights, width, yerr=errors,
+                   label=grid.labels[column])
+        ax.set_xticks(np.arange(len(datasets)) + 0.4 - width / 2, datasets, fontsize=8)
+        ax.set_ylim(min(0.0, ax.get_ylim()[0]), 1.05)
+        ax.set_ylabel("ARI")
+        ax.set_title(f"variant: {variant}")
+    axes[0, 0].legend(fontsize=7, ncol=4, loc="lower left")
+    fig.tight_layout()
+    path = Path(path)
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return path
+
+
+def publish(results: Sequence[str | Path], out_dir: str | Path) -> Path:
+    """Write ``out_dir/README.md`` and its figure from the given results files."""
+    rows = load_rows(results)
+    out_dir = Path(out_dir)
+    has_ok = any(r.get("status") == "ok" for r in rows)
+    if has_ok:
+        render_figure(rows, out_dir / FIGURE_NAME)
+    text = render_markdown(rows, FIGURE_NAME if has_ok else None,
+                           sources=[Path(p).name for p in results])
+    target = out_dir / "README.md"
+    write_text_atomic(target, text + "\n")
+    return target

@@ -1,0 +1,114 @@
+"""The plugin contract every clustering method follows.
+
+Like a scikit-learn estimator, a method's constructor only stores its hyperparameters under
+their own names (they are the keyword arguments of ``__init__``, settable from the CLI with
+``--param key=value`` and recorded with every result); all work happens in ``fit_predict``.
+"""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any, ClassVar
+
+import numpy as np
+
+from mbbench.data import Trajectories
+from mbbench.errors import MbbenchError
+
+
+class ClusteringMethod:
+    """Base class of clustering methods.
+
+    Subclasses set ``name`` and ``needs_k`` and implement :meth:`fit_predict`, returning one
+    integer label per episode ([E]) or per transition ([N]). ``needs_k = True`` puts a method on
+    the "given K" track: the evaluator then passes the true number of behaviours as
+    ``n_clusters``. Methods must draw all randomness from ``seed`` and must not modify ``data``.
+    """
+
+    name: ClassVar[str] = ""
+    needs_k: ClassVar[bool] = False
+
+    def fit_predict(
+        self, data: Trajectories, n_clusters: int | None = None, seed: int = 0
+    ) -> np.ndarray:
+        raise NotImplementedError
+
+    @classmethod
+    def param_defaults(cls) -> dict[str, Any]:
+        """Hyperparameters and their defaults, read from the ``__init__`` signature."""
+        signature = inspect.signature(cls.__init__)
+        params = {}
+        for pname, param in signature.parameters.items():
+            if pname == "self":
+                continue
+            if param.kind in (param.VAR_POSITIONAL, param.VAR_KEYWORD):
+                continue
+            params[pname] = None if param.default is param.empty else param.default
+        return params
+
+    def get_params(self) -> dict[str, Any]:
+        """Current hyperparameters (the attributes named after ``__init__``'s arguments)."""
+        return {pname: getattr(self, pname) for pname in self.param_defaults()}
+
+    @property
+    def track(self) -> str:
+        return "given-k" if self.needs_k else "estimates-k"
+
+    def __repr__(self) -> str:
+        params = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"{type(self).__name__}({params})"
+
+
+def coerce_params(cls: type[ClusteringMethod], raw: dict[str, str]) -> dict[str, Any]:
+    """Turn ``--param key=value`` strings into typed keyword arguments for ``cls``.
+
+    A value is parsed like its default: bools accept true/false/1/0, numbers are parsed as the
+    default's type, ``none`` gives None; defaults of None accept numbers or strings.
+    """
+    defaults = cls.param_defaults()
+    typed: dict[str, Any] = {}
+    for key, text in raw.items():
+        if key not in defaults:
+            known = ", ".join(defaults) or "none"
+            raise MbbenchError(f"method {cls.name!r} has no hyperparameter {key!r}; known: {known}")
+        typed[key] = _parse_like(key, text, defaults[key])
+    return typed
+
+
+def _parse_like(key: str, text: str, default: Any) -> Any:
+    lowered = text.strip().lower()
+    if lowered in ("none", "null"):
+        return None
+    try:
+        if isinstance(default, bool):
+            if lowered in ("true", "1", "yes"):
+                return True
+            if lowered in ("false", "0", "no"):
+                return False
+            raise ValueError(text)
+        if isinstance(default, int):
+            return int(text)
+        if isinstance(default, float):
+            return float(text)
+    except ValueError:
+        raise MbbenchError(
+            f"hyperparameter {key}={text!r}: expected a {type(default).__name__}"
+        ) from None
+    if default is None:
+        for parse in (int, float):
+            try:
+                return parse(text)
+            except ValueError:
+                pass
+    return text
+
+
+def parse_param_list(items: list[str] | None) -> dict[str, str]:
+    """``["a=1", "b=x"]`` -> ``{"a": "1", "b": "x"}``, with a clear error for a bad item."""
+    params: dict[str, str] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise MbbenchError(f"--param {item!r}: expected key=value")
+        params[key.strip()] = value.strip()
+    return params

@@ -1,0 +1,79 @@
+import numpy as np
+import pytest
+from sklearn.cluster import DBSCAN
+
+from mbbench.benchmark.evaluate import evaluate
+from mbbench.datasets.toy import ToyConfig, make_toy_dataset
+from mbbench.features import taat
+from mbbench.methods import available_methods, make_method
+
+PAPER_BASELINES = ["kmeans-actions", "kmeans-transitions", "kmeans-taat", "dbscan-taat"]
+
+
+def test_all_baselines_registered():
+    names = set(available_methods())
+    assert set(PAPER_BASELINES + ["gmm-bic-taat", "hdbscan-taat"]) <= names
+    assert all(available_methods()[m].needs_k for m in PAPER_BASELINES[:3])
+    assert not available_methods()["dbscan-taat"].needs_k
+
+
+def test_taat_beats_single_actions_as_in_the_paper(toy):
+    taat_row = evaluate("kmeans-taat", toy)
+    actions_row = evaluate("kmeans-actions", toy)
+    assert taat_row["ari"] >= 0.95
+    assert actions_row["ari"] < 0.3
+    assert actions_row["label_level"] == "transition" and taat_row["label_level"] == "episode"
+
+
+def test_kmeans_subsample_fit_keeps_quality(toy):
+    full = make_method("kmeans-taat").fit_predict(toy, n_clusters=6)
+    sub = make_method("kmeans-taat", {"max_fit_samples": 120}).fit_predict(toy, n_clusters=6)
+    from mbbench.benchmark.metrics import adjusted_rand_index
+    assert adjusted_rand_index(full, sub) > 0.95
+
+
+def test_model_selection_baselines_estimate_k(toy):
+    assert evaluate("gmm-bic-taat", toy)["k_estimated"] == 6
+    row = evaluate("hdbscan-taat", toy)
+    assert row["ari"] > 0.9
+
+
+def test_dbscan_precomputed_graph_matches_plain_dbscan(toy):
+    from sklearn.neighbors import NearestNeighbors
+
+    features = taat(toy)
+    graph = NearestNeighbors(radius=2.0).fit(features).radius_neighbors_graph(
+        features, mode="distance", sort_results=True)
+    for eps, min_samples in [(0.1, 1), (0.05, 5), (0.03, 10)]:
+        plain = DBSCAN(eps=eps, min_samples=min_samples).fit(features).labels_
+        pre = DBSCAN(eps=eps, min_samples=min_samples, metric="precomputed").fit(graph).labels_
+        np.testing.assert_array_equal(plain, pre)
+
+
+def test_dbscan_oracle_is_at_least_as_good_as_internal_choice():
+    data = make_toy_dataset(ToyConfig(n_behaviours=3, separation=1.5, episodes_per_behaviour=20))
+    internal = evaluate("dbscan-taat", data)
+    oracle = evaluate("dbscan-taat", data, params={"selection": "oracle"})
+    assert oracle["ari"] >= internal["ari"] - 1e-12
+    assert oracle["ari"] > 0.9
+
+
+def test_dbscan_rejects_unknown_selection(toy):
+    row = evaluate("dbscan-taat", toy, params={"selection": "best"})
+    assert row["status"] == "failed" and "selection must be" in row["error"]
+
+
+@pytest.mark.parametrize("kind", ["mean", "geomean", "std-l1"])
+def test_taat_kinds(toy, kind):
+    features = taat(toy, kind)
+    assert features.shape == (toy.n_episodes, toy.act_dim)
+    assert np.isfinite(features).all()
+
+
+def test_geomean_equals_mean_for_constant_actions():
+    data = make_toy_dataset(ToyConfig(n_behaviours=2, episodes_per_behaviour=3))
+    const = data.actions.copy()
+    const[:] = data.broadcast(np.arange(data.n_episodes) / 10.0)[:, None]
+    from dataclasses import replace
+    flat = replace(data, actions=const.astype(np.float32))
+    np.testing.assert_allclose(taat(flat, "geomean"), taat(flat, "mean"), atol=1e-6)

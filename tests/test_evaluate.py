@@ -1,0 +1,109 @@
+import json
+import time
+
+import numpy as np
+
+from mbbench.benchmark.evaluate import evaluate
+from mbbench.benchmark.run import run_benchmark
+from mbbench.methods import ClusteringMethod
+
+
+class Raises(ClusteringMethod):
+    name = "broken-raises"
+
+    def fit_predict(self, data, n_clusters=None, seed=0):
+        raise RuntimeError("boom")
+
+
+class WrongLength(ClusteringMethod):
+    name = "broken-length"
+
+    def fit_predict(self, data, n_clusters=None, seed=0):
+        return np.zeros(data.n_episodes + 1, dtype=int)
+
+
+class ReturnsNaN(ClusteringMethod):
+    name = "broken-nan"
+
+    def fit_predict(self, data, n_clusters=None, seed=0):
+        out = np.zeros(data.n_episodes)
+        out[3] = np.nan
+        return out
+
+
+class Sleeps(ClusteringMethod):
+    name = "broken-sleeps"
+
+    def fit_predict(self, data, n_clusters=None, seed=0):
+        time.sleep(30)
+        return np.zeros(data.n_episodes, dtype=int)
+
+
+class Mutates(ClusteringMethod):
+    name = "broken-mutates"
+
+    def fit_predict(self, data, n_clusters=None, seed=0):
+        data.actions[:] = 0
+        return np.zeros(data.n_episodes, dtype=int)
+
+
+def test_broken_plugins_give_failed_rows_and_others_still_run(tmp_path):
+    results = tmp_path / "results.jsonl"
+    start = time.perf_counter()
+    rows = run_benchmark([Raises, WrongLength, ReturnsNaN, Sleeps, "kmeans-taat"], ["toy"],
+                         results=results, time_limit=1.0, progress=False)
+    assert time.perf_counter() - start < 20
+    by_method = {r["method"]: r for r in rows}
+    assert by_method["broken-raises"]["error"].startswith("raised RuntimeError: boom")
+    assert "returned 241 labels; expected 240" in by_method["broken-length"]["error"]
+    assert "NaN" in by_method["broken-nan"]["error"]
+    assert "time limit of 1 s" in by_method["broken-sleeps"]["error"]
+    assert by_method["kmeans-taat"]["status"] == "ok"
+    stored = [json.loads(line) for line in results.read_text().splitlines()]
+    assert sorted(r["status"] for r in stored) == ["failed"] * 4 + ["ok"]
+
+
+def test_broken_plugins_in_worker_processes(tmp_path):
+    rows = run_benchmark([Raises, Sleeps, "kmeans-taat"], ["toy"], results=None, workers=2,
+                         time_limit=1.0, progress=False)
+    statuses = {r["method"]: r["status"] for r in rows}
+    assert statuses == {"broken-raises": "failed", "broken-sleeps": "failed",
+                        "kmeans-taat": "ok"}
+
+
+def test_method_cannot_modify_the_dataset(toy):
+    before = toy.actions.copy()
+    row = evaluate(Mutates, toy)
+    assert row["status"] == "failed" and "read-only" in row["error"]
+    np.testing.assert_array_equal(toy.actions, before)
+    assert toy.actions.flags.writeable
+
+
+def test_row_records_provenance_and_scores(toy):
+    row = evaluate("kmeans-taat", toy, seed=2)
+    for key in ("method", "params", "dataset", "dataset_sha256", "seed", "ari", "ari_episode",
+                "nmi", "k_estimated", "k_true", "time_s", "peak_memory_mb", "versions",
+                "git_commit", "track"):
+        assert key in row, key
+    assert row["dataset_sha256"] == toy.sha256()
+    assert row["params"]["n_init"] == 10
+    assert row["track"] == "given-k"
+    assert row["versions"]["numpy"] == np.__version__
+    json.dumps(row)
+
+
+def test_unlabelled_dataset_fails_cleanly(toy):
+    unlabelled = toy.with_labels(np.full(toy.n_episodes, -1))
+    row = evaluate("kmeans-taat", unlabelled)
+    assert row["status"] == "failed" and "ground-truth labels" in row["error"]
+
+
+def test_float_integral_labels_are_accepted(toy):
+    class FloatLabels(ClusteringMethod):
+        name = "float-labels"
+
+        def fit_predict(self, data, n_clusters=None, seed=0):
+            return data.labels.astype(float)
+
+    row = evaluate(FloatLabels, toy)
+    assert row["status"] == "ok" and row["ari"] == 1.0

@@ -1,0 +1,82 @@
+import re
+
+import pytest
+
+from mbbench.benchmark.run import run_benchmark
+from mbbench.cli import main
+from mbbench.errors import MbbenchError
+from mbbench.leaderboard import load_rows, render_markdown
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    path = tmp_path_factory.mktemp("lb") / "results.jsonl"
+    run_benchmark(["kmeans-taat", "kmeans-actions", "gmm-bic-taat"], ["toy", "toy-noisy"],
+                  [0, 1], results=path, progress=False)
+
+    from mbbench.methods import ClusteringMethod
+
+    class Broken(ClusteringMethod):
+        name = "lb-broken"
+
+        def fit_predict(self, data, n_clusters=None, seed=0):
+            raise ValueError("bad | pipe")
+
+    run_benchmark([Broken], ["toy"], results=path, progress=False)
+    return path
+
+
+def test_markdown_structure(results):
+    text = render_markdown(load_rows([results]))
+    headings = re.findall(r"^## (.+)$", text, flags=re.M)
+    assert headings == ["ARI: mixed", "ARI: noisy", "Estimated number of clusters", "Runtime",
+                        "Beside the paper (Table 1)", "Failed runs"]
+    mixed = text.split("## ARI: mixed")[1].split("##")[0]
+    header = next(line for line in mixed.splitlines() if line.startswith("| dataset"))
+    assert header == "| dataset | kmeans-actions † | kmeans-taat † | gmm-bic-taat |"
+    row = next(line for line in mixed.splitlines() if line.startswith("| toy (default)"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert len(cells) == 4 and re.fullmatch(r"1\.000 ± 0\.000", cells[2])
+    paper = text.split("## Beside the paper (Table 1)")[1].split("##")[0]
+    assert "| hopper | 0.036 / — |" in paper
+    assert "bad \\| pipe" in text
+
+
+def test_every_table_row_has_the_header_width(results):
+    text = render_markdown(load_rows([results]))
+    for block in text.split("\n\n"):
+        lines = [line for line in block.splitlines() if line.startswith("|")]
+        if lines:
+            widths = {line.count("|") - line.count("\\|") for line in lines}
+            assert len(widths) == 1, block
+
+
+def test_domain_averages_appear_with_several_datasets(tmp_path):
+    rows = []
+    for task, domain_value in [("hopper", 0.9), ("walker2d", 0.7), ("door", 0.5)]:
+        for seed in (0, 1):
+            rows.append({"method": "kmeans-taat", "params": {}, "track": "given-k",
+                         "dataset": f"mbbench/{task}/standard-mixed-v0", "task": task,
+                         "preset": "standard", "variant": "mixed", "seed": seed,
+                         "status": "ok", "ari": domain_value, "ari_episode": domain_value,
+                         "nmi": 1.0, "k_estimated": 6, "k_true": 6, "time_s": 1.0})
+    text = render_markdown(rows, figure=None)
+    assert "| **locomotion average** | **0.800** |" in text
+    assert "| **overall average** | **0.700** |" in text
+    assert "**hand average**" not in text  # a single hand dataset needs no average row
+    assert "| hopper | 0.036 / — | 0.034 / — | 0.991 / 0.900 |" in text
+
+
+def test_cli_leaderboard_writes_markdown_and_figure(results, tmp_path, capsys):
+    out = tmp_path / "board"
+    assert main(["leaderboard", "--results", str(results), "--out", str(out)]) == 0
+    text = (out / "README.md").read_text()
+    assert "![ARI per dataset and method](ari.png)" in text
+    assert (out / "ari.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_leaderboard_errors(tmp_path):
+    with pytest.raises(MbbenchError, match="no such results file"):
+        load_rows([tmp_path / "missing.jsonl"])
+    with pytest.raises(MbbenchError, match="no result rows"):
+        render_markdown([])

@@ -1,0 +1,90 @@
+import json
+import subprocess
+import sys
+
+import pytest
+
+from mbbench.benchmark.results import ResultStore
+from mbbench.benchmark.run import run_benchmark
+from mbbench.cli import main
+from mbbench.errors import MbbenchError
+
+
+def test_cli_run_on_fresh_install_builds_toy_on_the_fly(tmp_path, datasets_root):
+    results = tmp_path / "r.jsonl"
+    proc = subprocess.run(
+        [sys.executable, "-m", "mbbench.cli", "run", "--method", "kmeans-taat", "--dataset",
+         "toy", "--results", str(results), "--quiet"],
+        capture_output=True, text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    (row,) = [json.loads(line) for line in results.read_text().splitlines()]
+    assert row["ari"] >= 0.95 and row["k_estimated"] == 6 and row["k_true"] == 6
+    assert "kmeans-taat" in proc.stdout and "toy" in proc.stdout
+    assert not datasets_root.exists() or not any(datasets_root.rglob("data"))
+
+
+def test_rerun_skips_done_rows_unless_forced(tmp_path):
+    results = tmp_path / "r.jsonl"
+    run_benchmark(["kmeans-taat"], ["toy"], [0, 1], results=results, progress=False)
+    rows = run_benchmark(["kmeans-taat"], ["toy"], [0, 1, 2], results=results, progress=False)
+    assert sorted(bool(r.get("cached")) for r in rows) == [False, True, True]
+    assert len(ResultStore(results).read()) == 3
+    run_benchmark(["kmeans-taat"], ["toy"], [0], results=results, force=True, progress=False)
+    assert len(ResultStore(results).read()) == 4
+
+
+def test_params_change_the_key(tmp_path):
+    results = tmp_path / "r.jsonl"
+    run_benchmark(["kmeans-taat"], ["toy"], results=results, progress=False)
+    rows = run_benchmark(["kmeans-taat"], ["toy"], params={"kmeans-taat": {"n_init": 2}},
+                         results=results, progress=False)
+    assert not rows[0].get("cached") and rows[0]["params"]["n_init"] == 2
+
+
+def test_store_tolerates_interrupted_last_line_and_rejects_corruption(tmp_path):
+    path = tmp_path / "r.jsonl"
+    store = ResultStore(path)
+    store.append({"method": "a", "seed": 0, "status": "ok"})
+    with open(path, "a") as handle:
+        handle.write('{"method": "b", "se')
+    with pytest.warns(UserWarning, match="incomplete last line"):
+        assert [r["method"] for r in store.read()] == ["a"]
+    store.append({"method": "c", "seed": 0, "status": "ok"})
+    path.write_text(path.read_text().replace('{"method": "b", "se\n', ""))
+    assert [r["method"] for r in store.read()] == ["a", "c"]
+    path.write_text('{"method": "a"}\nnot json\n{"method": "c"}\n')
+    with pytest.raises(MbbenchError, match="line 2 is not valid JSON"):
+        store.read()
+
+
+def test_cli_errors_are_one_line(capsys):
+    assert main(["run", "--method", "nope", "--dataset", "toy"]) == 2
+    assert "unknown method 'nope'" in capsys.readouterr().err
+    assert main(["run", "--method", "kmeans-taat", "--dataset", "toy",
+                 "--param", "bogus=1"]) == 2
+    assert "no method being run has a hyperparameter 'bogus'" in capsys.readouterr().err
+    assert main(["run", "--method", "kmeans-taat", "--dataset", "toy",
+                 "--param", "n_init=many"]) == 2
+    assert "expected a int" in capsys.readouterr().err
+    assert main(["run", "--method", "kmeans-taat", "--dataset", "all"]) == 2
+    assert "'all' found no local datasets" in capsys.readouterr().err
+
+
+def test_cli_param_scoping(tmp_path, capsys):
+    results = tmp_path / "r.jsonl"
+    assert main(["run", "--method", "kmeans-taat,gmm-bic-taat", "--dataset", "toy", "--quiet",
+                 "--param", "kmeans-taat:n_init=3", "--param", "feature=mean",
+                 "--results", str(results)]) == 0
+    rows = {r["method"]: r for r in ResultStore(results).read()}
+    assert rows["kmeans-taat"]["params"]["n_init"] == 3
+    assert rows["gmm-bic-taat"]["params"]["n_init"] == 3 - 0  # its own default is 3 as well
+    assert rows["gmm-bic-taat"]["params"]["feature"] == "mean"
+
+
+def test_cli_methods_lists_tracks_and_params(capsys):
+    assert main(["methods"]) == 0
+    out = capsys.readouterr().out
+    assert "kmeans-taat  [given-k]  from mbbench" in out
+    assert "dbscan-taat  [estimates-k]" in out
+    assert "selection='silhouette'" in out
