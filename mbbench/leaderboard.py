@@ -281,7 +281,9 @@ def render_figure(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
     variants = grid.variants()
     if not variants:
         raise MbbenchError("no successful rows to plot")
-    fig, axes = plt.subplots(len(variants), 1, figsize=(10, 3.2 * len(variants)), squeeze=False)
+    n_datasets = max(len(grid.datasets(v)) for v in variants)
+    fig, axes = plt.subplots(len(variants), 1, squeeze=False,
+                             figsize=(min(4 + 1.5 * n_datasets, 16), 2.6 * len(variants) + 0.8))
     for ax, variant in zip(axes[:, 0], variants, strict=True):
         datasets, columns = grid.datasets(variant), grid.columns(variant)
         width = 0.8 / max(len(columns), 1)
@@ -295,8 +297,9 @@ def render_figure(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
         ax.set_ylim(min(0.0, ax.get_ylim()[0]), 1.05)
         ax.set_ylabel("ARI")
         ax.set_title(f"variant: {variant}")
-    axes[0, 0].legend(fontsize=7, ncol=4, loc="lower left")
-    fig.tight_layout()
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, ncol=4, loc="upper center")
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.5 / fig.get_figheight()))
     path = Path(path)
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=110, format="png")

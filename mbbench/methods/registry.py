@@ -20,6 +20,7 @@ _BUILTIN_MODULES = (
     "mbbench.baselines.kmeans",
     "mbbench.baselines.dbscan",
     "mbbench.baselines.model_selection",
+    "mbbench.methods.behaviour_aware.method",
 )
 _REGISTRY: dict[str, type[ClusteringMethod]] = {}
 _SOURCES: dict[str, str] = {}

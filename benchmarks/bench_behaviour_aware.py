@@ -1,0 +1,67 @@
+"""Speed and memory of the behaviour-aware clustering, and what its shortcuts cost in ARI.
+
+1. Monte-Carlo search, z = 10^6 subsets of g = 6 over 3,000 TAATs (target: <= 2 s on 2 cores);
+   baseline in the same run: the same search scored without the precomputed distance matrix.
+2. A full run on a 600k-transition, 6-behaviour toy dataset (target: <= 3 min, < 4 GB), with
+   the shortcuts on (64 sampled steps per trajectory, warm-started classifiers) and off (every
+   step scored, a fresh classifier every round); baseline: kmeans-taat in the same run.
+
+Run: python benchmarks/bench_behaviour_aware.py [--episodes-per-behaviour 1000] [--skip-off]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from mbbench.benchmark.evaluate import evaluate
+from mbbench.datasets.toy import ToyConfig, make_toy_dataset
+from mbbench.methods.behaviour_aware import seed_set as seed_module
+
+
+def bench_mcs(n: int = 3000, dims: int = 20) -> None:
+    points = np.random.default_rng(0).standard_normal((n, dims)).astype(np.float32)
+    start = time.perf_counter()
+    seed_module.monte_carlo_search(points, np.random.default_rng(1), z=1_000_000, g=6)
+    matrix_s = time.perf_counter() - start
+    limit = seed_module.MATRIX_LIMIT
+    seed_module.MATRIX_LIMIT = 0
+    try:
+        start = time.perf_counter()
+        seed_module.monte_carlo_search(points, np.random.default_rng(1), z=1_000_000, g=6)
+        chunked_s = time.perf_counter() - start
+    finally:
+        seed_module.MATRIX_LIMIT = limit
+    print(f"MCS z=1e6 g=6 over {n} TAATs: {matrix_s:.2f} s "
+          f"(without the distance matrix: {chunked_s:.2f} s, ratio {matrix_s / chunked_s:.2f})")
+
+
+def bench_full(per_behaviour: int, skip_off: bool) -> None:
+    data = make_toy_dataset(ToyConfig(episodes_per_behaviour=per_behaviour))
+    print(f"dataset: {data.n_transitions:,} transitions, {data.n_episodes} episodes, "
+          f"6 behaviours")
+    base = evaluate("kmeans-taat", data)
+    print(f"  kmeans-taat (baseline)    ARI {base['ari']:.3f}  {base['time_s']:7.1f} s")
+    settings = [("shortcuts on", {})]
+    if not skip_off:
+        settings.append(("shortcuts off", {"steps_per_trajectory": 0, "warm_start": False}))
+    for label, params in settings:
+        row = evaluate("behaviour-aware", data, params=params)
+        print(f"  behaviour-aware, {label:<13} ARI {row['ari']:.3f}  K {row['k_estimated']}  "
+              f"{row['time_s']:7.1f} s ({row['time_s'] / base['time_s']:.0f}x kmeans-taat)  "
+              f"peak +{row['peak_memory_mb']:.0f} MB")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--episodes-per-behaviour", type=int, default=1000)
+    parser.add_argument("--skip-off", action="store_true", help="only the default settings")
+    args = parser.parse_args()
+    bench_mcs()
+    bench_full(args.episodes_per_behaviour, args.skip_off)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,65 @@
+"""The behaviour-aware method end to end on the toy task (section 5 as a whole)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from mbbench.benchmark.evaluate import evaluate
+from mbbench.datasets.toy import ToyConfig, make_toy_dataset
+from mbbench.methods import make_method
+
+GRADED = ToyConfig(pair_closeness=0.8, separation=0.3)
+
+
+@pytest.mark.slow
+def test_finds_six_graded_behaviours(toy):
+    for data in (toy, make_toy_dataset(GRADED)):
+        row = evaluate("behaviour-aware", data, seed=0)
+        assert row["status"] == "ok", row["error"]
+        assert row["k_estimated"] == 6
+        assert row["ari"] >= 0.95
+
+
+@pytest.mark.parametrize("n_behaviours", [1, 2])
+def test_finds_one_or_two_behaviours(n_behaviours):
+    data = make_toy_dataset(ToyConfig(n_behaviours=n_behaviours, seed=5))
+    row = evaluate("behaviour-aware", data, seed=0)
+    assert row["k_estimated"] == n_behaviours
+    assert row["ari"] == pytest.approx(1.0)
+
+
+def test_deterministic_given_seed():
+    data = make_toy_dataset(ToyConfig(n_behaviours=2, episodes_per_behaviour=30, seed=7))
+    method = make_method("behaviour-aware")
+    np.testing.assert_array_equal(method.fit_predict(data, seed=4),
+                                  method.fit_predict(data, seed=4))
+
+
+def test_every_trajectory_gets_a_label_and_diagnostics_explain_k(tmp_path):
+    data = make_toy_dataset(ToyConfig(n_behaviours=2, episodes_per_behaviour=30, seed=8))
+    labels = make_method("behaviour-aware", {"diagnostics": str(tmp_path)}).fit_predict(data)
+    assert labels.shape == (data.n_episodes,) and labels.min() == 0
+    trace = json.loads((tmp_path / "trace.json").read_text())
+    assert trace["k"] == len(trace["clusters"]) == np.unique(labels).size
+    assert trace["clusters"][-1]["last"] is True
+    assert all(c["rounds"] for c in trace["clusters"])
+    for cluster in trace["clusters"]:
+        assert (tmp_path / f"cluster-{cluster['cluster']}.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("params", [{"threshold": "poly"}, {"feature": "geomean"},
+                                    {"feature": "std-l1", "valley": "deepest"}])
+def test_public_code_options_run(params):
+    data = make_toy_dataset(ToyConfig(n_behaviours=2, episodes_per_behaviour=30, seed=9))
+    row = evaluate("behaviour-aware", data, params=params)
+    assert row["status"] == "ok", row["error"]
+    assert row["ari"] > 0.9
+
+
+def test_bad_options_fail_with_a_reason():
+    data = make_toy_dataset(ToyConfig(n_behaviours=2, episodes_per_behaviour=10))
+    assert "feature must be one of" in evaluate(
+        "behaviour-aware", data, params={"feature": "median"})["error"]
+    assert "unknown threshold method" in evaluate(
+        "behaviour-aware", data, params={"threshold": "otsu"})["error"]
