@@ -114,7 +114,7 @@ def _cmd_leaderboard(args: argparse.Namespace) -> None:
     results = args.results or sorted(str(p) for p in Path("leaderboard/results").glob("*.jsonl"))
     if not results:
         raise MbbenchError("no results files given and none in leaderboard/results/")
-    target = publish(results, args.out)
+    target = publish(results, args.out, note=args.note)
     print(f"wrote {target}")
     if args.print:
         print(target.read_text())
@@ -194,6 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results", nargs="*", help="results files (default leaderboard/results/*)")
     p.add_argument("--out", default="leaderboard", help="folder for README.md and the figure")
     p.add_argument("--print", action="store_true", help="also print the markdown")
+    p.add_argument("--note", help="a sentence shown at the top of the page")
 
     p = add("demo", _cmd_demo, "run every method on the built-in toy datasets, print the board")
     p.add_argument("--seeds", type=int, default=2)

@@ -226,7 +226,7 @@ def _ours(grid: _Grid, task: str, method: str, variant: str) -> str:
 
 
 def render_markdown(rows: Sequence[dict[str, Any]], figure: str | None = FIGURE_NAME,
-                    sources: Sequence[str] = ()) -> str:
+                    sources: Sequence[str] = (), note: str | None = None) -> str:
     """The leaderboard page for ``rows`` (use :func:`latest_rows` first)."""
     if not rows:
         raise MbbenchError("no result rows to build a leaderboard from")
@@ -245,6 +245,8 @@ def render_markdown(rows: Sequence[dict[str, Any]], figure: str | None = FIGURE_
         "mark estimate K themselves. One hyperparameter setting per method for all datasets.",
         "",
     ]
+    if note:
+        lines += [f"> {note}", ""]
     for variant in grid.variants():
         lines += [f"## ARI: {variant}", ""] + _ari_table(grid, variant) + [""]
     if figure:
@@ -307,7 +309,7 @@ def render_figure(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
     return path
 
 
-def publish(results: Sequence[str | Path], out_dir: str | Path) -> Path:
+def publish(results: Sequence[str | Path], out_dir: str | Path, note: str | None = None) -> Path:
     """Write ``out_dir/README.md`` and its figure from the given results files."""
     rows = load_rows(results)
     out_dir = Path(out_dir)
@@ -315,7 +317,7 @@ def publish(results: Sequence[str | Path], out_dir: str | Path) -> Path:
     if has_ok:
         render_figure(rows, out_dir / FIGURE_NAME)
     text = render_markdown(rows, FIGURE_NAME if has_ok else None,
-                           sources=[Path(p).name for p in results])
+                           sources=[Path(p).name for p in results], note=note)
     target = out_dir / "README.md"
     write_text_atomic(target, text + "\n")
     return target
