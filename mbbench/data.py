@@ -160,12 +160,7 @@ class Trajectories:
 
     def broadcast(self, per_episode: np.ndarray) -> np.ndarray:
         """Repeat a per-episode array ([E, ...]) to every transition ([N, ...])."""
-        per_episode = np.asarray(per_episode)
-        if per_episode.shape[0] != self.n_episodes:
-            raise DataValidationError(
-                f"per-episode array has {per_episode.shape[0]} rows, dataset has "
-                f"{self.n_episodes} episodes"
-            )
+        per_episode = _check_rows(per_episode, self.n_episodes, "per-episode", "episodes")
         return np.repeat(per_episode, self.episode_lengths, axis=0)
 
     def step_labels(self) -> np.ndarray:
@@ -270,13 +265,7 @@ class Trajectories:
 
     # ------------------------------------------------------------------ helpers
     def _check_per_step(self, values: np.ndarray) -> np.ndarray:
-        values = np.asarray(values)
-        if values.shape[0] != self.n_transitions:
-            raise DataValidationError(
-                f"per-transition array has {values.shape[0]} rows, dataset has "
-                f"{self.n_transitions} transitions"
-            )
-        return values
+        return _check_rows(values, self.n_transitions, "per-transition", "transitions")
 
     def _episode_indices(self, which: np.ndarray | Sequence[int]) -> np.ndarray:
         which = np.asarray(which)
@@ -295,6 +284,15 @@ class Trajectories:
                 f"min {index.min()}, max {index.max()}"
             )
         return index
+
+
+def _check_rows(values: np.ndarray, expected: int, kind: str, unit: str) -> np.ndarray:
+    values = np.asarray(values)
+    if values.shape[0] != expected:
+        raise DataValidationError(
+            f"{kind} array has {values.shape[0]} rows, dataset has {expected} {unit}"
+        )
+    return values
 
 
 def segment_sums(values: np.ndarray, starts: np.ndarray, block_rows: int = 4096) -> np.ndarray:

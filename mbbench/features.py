@@ -48,3 +48,9 @@ def standardise(features: np.ndarray) -> np.ndarray:
     features = np.asarray(features, dtype=np.float64)
     std = features.std(axis=0)
     return (features - features.mean(axis=0)) / np.where(std > 0, std, 1.0)
+
+
+def taat_features(data: Trajectories, kind: str = "mean", standardize: bool = False) -> np.ndarray:
+    """TAAT of every trajectory, optionally standardised: the input of the TAAT baselines."""
+    features = taat(data, kind)
+    return standardise(features) if standardize else features

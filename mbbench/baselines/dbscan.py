@@ -24,7 +24,7 @@ from sklearn.neighbors import NearestNeighbors
 
 from mbbench.benchmark.metrics import adjusted_rand_index
 from mbbench.errors import MbbenchError
-from mbbench.features import standardise, taat
+from mbbench.features import taat_features
 from mbbench.methods.base import ClusteringMethod
 from mbbench.methods.registry import register_method
 
@@ -62,9 +62,7 @@ class DBSCANTAAT(ClusteringMethod):
                                f"got {self.selection!r}")
         if self.selection == "oracle" and not data.has_labels:
             raise MbbenchError("dbscan-taat: selection=oracle needs ground-truth labels")
-        features = taat(data, self.feature)
-        if self.standardize:
-            features = standardise(features)
+        features = taat_features(data, self.feature, self.standardize)
         graph = NearestNeighbors(radius=self.eps_max).fit(features).radius_neighbors_graph(
             features, mode="distance", sort_results=True
         )

@@ -10,7 +10,7 @@ from sklearn.cluster import HDBSCAN
 from sklearn.mixture import GaussianMixture
 
 from mbbench.baselines.dbscan import noise_as_cluster
-from mbbench.features import standardise, taat
+from mbbench.features import taat_features
 from mbbench.methods.base import ClusteringMethod
 from mbbench.methods.registry import register_method
 
@@ -34,9 +34,7 @@ class GMMBICTAAT(ClusteringMethod):
         self.feature = feature  # TAAT kind
 
     def fit_predict(self, data, n_clusters=None, seed=0):
-        features = taat(data, self.feature)
-        if self.standardize:
-            features = standardise(features)
+        features = taat_features(data, self.feature, self.standardize)
         n = features.shape[0]
         if n < 2:
             return np.zeros(n, dtype=np.int64)
@@ -72,9 +70,7 @@ class HDBSCANTAAT(ClusteringMethod):
         self.feature = feature  # TAAT kind
 
     def fit_predict(self, data, n_clusters=None, seed=0):
-        features = taat(data, self.feature)
-        if self.standardize:
-            features = standardise(features)
+        features = taat_features(data, self.feature, self.standardize)
         n = features.shape[0]
         size = max(round(self.min_cluster_share * n), self.min_cluster_floor, 2)
         if n < size:  # too few episodes to form two clusters: one cluster
