@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -37,14 +38,13 @@ def _cmd_info(args: argparse.Namespace) -> None:
     data = catalog.load_dataset(args.id, verify=args.verify)
     summary = data.summary()
     meta = data.metadata
-    print(f"dataset     {catalog.canonical_id(args.id)}")
-    for key in ("task", "env_id", "preset", "variant"):
-        if key in meta:
-            print(f"{key:<11} {meta[key]}")
-    for key, value in summary.items():
-        if key != "episodes_per_label":
-            print(f"{key:<11} {value}" if len(key) < 12 else f"{key} {value}")
-    print(f"sha256      {data.sha256()}" + ("  (verified)" if args.verify else ""))
+    fields = {"dataset": catalog.canonical_id(args.id)}
+    fields.update({k: meta[k] for k in ("task", "env_id", "preset", "variant") if k in meta})
+    fields.update({k: v for k, v in summary.items() if k != "episodes_per_label"})
+    fields["sha256"] = data.sha256() + ("  (verified)" if args.verify else "")
+    width = max(map(len, fields))
+    for key, value in fields.items():
+        print(f"{key:<{width}}  {value}")
     policies = meta.get("policies", [])
     if summary["episodes_per_label"]:
         print("behaviours:")
@@ -214,6 +214,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"mbbench {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # output piped into `head` and the like
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     return 0
 
 

@@ -88,3 +88,39 @@ def test_cli_methods_lists_tracks_and_params(capsys):
     assert "kmeans-taat  [given-k]  from mbbench" in out
     assert "dbscan-taat  [estimates-k]" in out
     assert "selection='silhouette'" in out
+
+
+def test_ray_backend_without_ray_is_a_clear_error(monkeypatch):
+    import builtins
+
+    from mbbench.benchmark.runner import run_parallel
+
+    real_import = builtins.__import__
+
+    def no_ray(name, *args, **kwargs):
+        if name == "ray" or name.startswith("ray."):
+            raise ImportError("No module named 'ray'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_ray)
+    with pytest.raises(MbbenchError, match=r"needs Ray: pip install 'mbbench\[ray\]'"):
+        list(run_parallel(str, [1], backend="ray", progress=False))
+    with pytest.raises(MbbenchError, match="unknown backend"):
+        list(run_parallel(str, [1], backend="dask", progress=False))
+    with pytest.raises(MbbenchError, match="--workers must be >= 1"):
+        list(run_parallel(str, [1], workers=0, progress=False))
+
+
+@pytest.mark.slow
+def test_demo_runs_every_method_and_prints_the_board(tmp_path, capsys):
+    from mbbench.methods import available_methods
+
+    out = tmp_path / "demo"
+    assert main(["demo", "--seeds", "1", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    for variant in ("mixed", "imbalanced", "noisy"):
+        assert f"## ARI: {variant}" in printed
+    header = next(line for line in printed.splitlines() if line.startswith("| dataset"))
+    assert all(name in header for name in available_methods())
+    assert (out / "README.md").exists() and (out / "ari.png").exists()
+    assert len(ResultStore(out / "results.jsonl").read()) == 3 * len(available_methods())
