@@ -125,3 +125,13 @@ def test_negative_sampler_without_unlabelled_rows_uses_no_kind_a():
                                 (0.5, 0.3, 0.2))
     assert not (kinds == 0).any()
     np.testing.assert_allclose(np.bincount(kinds, minlength=3)[1:] / 5000, [0.8, 0.2], atol=0.02)
+
+
+def test_smaller_kde_bandwidth_resolves_a_valley_scott_smooths_away():
+    rng = np.random.default_rng(2)
+    probs = np.clip(np.concatenate([rng.normal(0.18, 0.07, 120), rng.normal(0.45, 0.08, 24)]),
+                    0, 1)
+    scott = adaptive_threshold(probs)
+    narrow = adaptive_threshold(probs, bandwidth=0.5)
+    assert scott.value is None  # the small upper mode is only a shoulder at Scott's bandwidth
+    assert narrow.value is not None and 0.25 < narrow.value < 0.45

@@ -34,6 +34,8 @@ class BehaviourAwareConfig:
     steps_per_trajectory: int = 64  # steps sampled per trajectory for its probability (0: all)
     threshold: str = "kde"  # "kde" (paper text) or "poly" (public code: degree-8 fit of a
     #                         100-bin histogram)
+    kde_bandwidth: float = 1.0  # KDE bandwidth as a multiple of Scott's rule (the paper gives
+    #                            none; smaller values find valleys in smaller samples)
     valley: str = "rightmost"  # which local minimum: "rightmost" (largest probability value)
     #                            or "deepest" (lowest density)
     min_valley_depth: float = 0.02  # a minimum counts if it is this much (share of the curve's

@@ -85,7 +85,7 @@ def extract_cluster(
         step_probs = pu.probabilities(pairs[score_rows])
         probs = segment_sums(step_probs, score_offsets) / np.diff(score_offsets)
         threshold = adaptive_threshold(probs, config.threshold, config.valley,
-                                       config.min_valley_depth)
+                                       config.min_valley_depth, config.kde_bandwidth)
         if threshold.value is None:
             above = remaining if np.median(probs) > 0.5 else members
         else:

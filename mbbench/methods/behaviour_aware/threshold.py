@@ -36,14 +36,16 @@ class Threshold:
     density: np.ndarray
 
 
-def density_curve(probs: np.ndarray, method: str = "kde") -> np.ndarray:
-    """The smooth density of ``probs`` on :data:`GRID`."""
+def density_curve(probs: np.ndarray, method: str = "kde", bandwidth: float = 1.0) -> np.ndarray:
+    """The smooth density of ``probs`` on :data:`GRID` (``bandwidth`` scales Scott's rule)."""
     probs = np.asarray(probs, dtype=np.float64)
     if method == "kde":
         if probs.size < 2 or np.ptp(probs) < 1e-9:
             return _spike(probs)
         try:
-            return gaussian_kde(probs, bw_method="scott")(GRID)
+            kde = gaussian_kde(probs, bw_method="scott")
+            kde.set_bandwidth(kde.factor * bandwidth)
+            return kde(GRID)
         except np.linalg.LinAlgError:
             return _spike(probs)
     if method == "poly":
@@ -69,10 +71,11 @@ def valleys(density: np.ndarray, min_depth: float) -> np.ndarray:
 
 
 def adaptive_threshold(
-    probs: np.ndarray, method: str = "kde", valley: str = "rightmost", min_depth: float = 0.02
+    probs: np.ndarray, method: str = "kde", valley: str = "rightmost", min_depth: float = 0.02,
+    bandwidth: float = 1.0,
 ) -> Threshold:
     """The threshold that splits ``probs`` at a valley of their density."""
-    density = density_curve(probs, method)
+    density = density_curve(probs, method, bandwidth)
     found = valleys(density, min_depth)
     probs = np.asarray(probs)
     if probs.size:  # a polynomial can wiggle beyond the data; no valley there separates anything
