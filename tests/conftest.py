@@ -16,6 +16,21 @@ def datasets_root(tmp_path, monkeypatch):
     return root
 
 
+@pytest.fixture(autouse=True)
+def clean_method_registry():
+    """Methods a test registers do not leak into later tests."""
+    from mbbench.methods import registry
+
+    registry.available_methods()
+    before = dict(registry._REGISTRY), dict(registry._SOURCES), registry._loaded
+    yield
+    registry._REGISTRY.clear()
+    registry._REGISTRY.update(before[0])
+    registry._SOURCES.clear()
+    registry._SOURCES.update(before[1])
+    registry._loaded = before[2]
+
+
 @pytest.fixture(scope="session")
 def toy() -> Trajectories:
     """The default toy dataset: 6 behaviours x 40 episodes."""

@@ -81,21 +81,15 @@ def run_benchmark(
                 if key in done:
                     rows.append({**done[key], "cached": True})
                     continue
-                method = cls.name if _is_registered(cls) else cls
-                jobs.append(Job(method, dataset, seed, method_params, time_limit))
+                # The class itself travels to the worker, so methods registered at run time (in
+                # a script or a test) work there too; joblib pickles importable ones by name.
+                jobs.append(Job(cls, dataset, seed, method_params, time_limit))
     for row in run_parallel(run_job, jobs, workers=workers, backend=backend,
                             progress=progress, desc="evaluating"):
         if store is not None:
             store.append(row)
         rows.append(row)
     return rows
-
-
-def _is_registered(cls: type[ClusteringMethod]) -> bool:
-    try:
-        return get_method(cls.name) is cls
-    except MbbenchError:
-        return False
 
 
 def format_rows(rows: Sequence[dict[str, Any]]) -> str:
