@@ -122,7 +122,7 @@ def _cmd_leaderboard(args: argparse.Namespace) -> None:
 
 def _cmd_demo(args: argparse.Namespace) -> None:
     from mbbench.benchmark.run import run_benchmark
-    from mbbench.leaderboard import load_rows, publish, render_markdown
+    from mbbench.leaderboard import publish
     from mbbench.methods.registry import available_methods
 
     out = Path(args.out)
@@ -133,8 +133,8 @@ def _cmd_demo(args: argparse.Namespace) -> None:
     run_benchmark(list(available_methods()), datasets, list(range(args.seeds)), results=results,
                   workers=args.workers, progress=True)
     target = publish([results], out)
-    text = render_markdown(load_rows([results]), figure=None)
-    print(text.split("## Estimated number of clusters")[0].rstrip())
+    ari_tables = target.read_text().split("![ARI per dataset")[0]
+    print(ari_tables.rstrip())
     print(f"\nfull leaderboard: {target} (figure: {out / 'ari.png'})")
 
 

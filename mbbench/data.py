@@ -176,16 +176,22 @@ class Trajectories:
         index = self._episode_indices(which)
         if index.size == 0:
             raise DataValidationError("selection is empty: a dataset needs at least one episode")
-        lengths = self.episode_lengths[index]
         new_starts = np.zeros(index.size + 1, dtype=np.int64)
-        np.cumsum(lengths, out=new_starts[1:])
-        rows = np.repeat(self.episode_starts[index] - new_starts[:-1], lengths)
-        rows += np.arange(new_starts[-1])
+        np.cumsum(self.episode_lengths[index], out=new_starts[1:])
+        rows = self.rows_of_episodes(index)
         return Trajectories(
             **{name: getattr(self, name)[rows] for name in FLOAT_COLUMNS + FLAG_COLUMNS},
             episode_starts=new_starts,
             labels=self.labels[index],
             metadata=dict(self.metadata),
+        )
+
+    def rows_of_episodes(self, episodes: np.ndarray) -> np.ndarray:
+        """Row indices of the given episodes, concatenated in the given order."""
+        lengths = self.episode_lengths[episodes]
+        ends = np.cumsum(lengths)
+        return np.repeat(self.episode_starts[episodes] - (ends - lengths), lengths) + np.arange(
+            ends[-1] if ends.size else 0
         )
 
     @classmethod

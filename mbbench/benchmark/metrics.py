@@ -13,15 +13,17 @@ from sklearn.metrics import mutual_info_score
 from mbbench.data import Trajectories
 
 
-def _codes(labels: np.ndarray) -> tuple[np.ndarray, int]:
+def _codes(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct values and each entry's index among them."""
     uniques, codes = np.unique(labels, return_inverse=True)
-    return codes.reshape(-1), uniques.size
+    return uniques, codes.reshape(-1)
 
 
 def contingency(a: np.ndarray, b: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
     """Dense [n_a, n_b] table of summed weights (counts when ``weights`` is None)."""
-    ca, na = _codes(a)
-    cb, nb = _codes(b)
+    ua, ca = _codes(a)
+    ub, cb = _codes(b)
+    na, nb = ua.size, ub.size
     flat = np.bincount(ca * nb + cb, weights=weights, minlength=na * nb)
     return flat.reshape(na, nb)
 
@@ -68,10 +70,10 @@ def normalised_mutual_information(
 
 def majority_vote(data: Trajectories, step_labels: np.ndarray) -> np.ndarray:
     """[E] the most frequent per-step label of each episode (ties: the smallest label)."""
-    codes, n_codes = _codes(step_labels)
+    uniques, codes = _codes(step_labels)
+    n_codes = uniques.size
     counts = np.bincount(data.episode_index * n_codes + codes,
                          minlength=data.n_episodes * n_codes).reshape(data.n_episodes, n_codes)
-    uniques = np.unique(step_labels)
     return uniques[np.argmax(counts, axis=1)]
 
 

@@ -35,18 +35,11 @@ class ClusterResult:
     rounds: list[dict] = field(default_factory=list)
 
 
-def rows_of_episodes(data: Trajectories, episodes: np.ndarray) -> np.ndarray:
-    """All row indices of the given episodes, concatenated."""
-    lengths = data.episode_lengths[episodes]
-    offsets = np.repeat(data.episode_starts[episodes] - np.cumsum(lengths) + lengths, lengths)
-    return offsets + np.arange(lengths.sum())
-
-
 def sampled_rows(data: Trajectories, episodes: np.ndarray, k: int, rng: np.random.Generator
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Rows to score and the [R + 1] segment offsets that group them by episode."""
     if k <= 0:
-        rows = rows_of_episodes(data, episodes)
+        rows = data.rows_of_episodes(episodes)
         counts = data.episode_lengths[episodes]
     else:
         lengths = data.episode_lengths[episodes]
@@ -74,7 +67,7 @@ def extract_cluster(
     rounds: list[dict] = []
     for round_index in range(config.max_rounds):
         outside = np.setdiff1d(remaining, members, assume_unique=True)
-        pools = Pools(rows_of_episodes(data, members), rows_of_episodes(data, outside), *box)
+        pools = Pools(data.rows_of_episodes(members), data.rows_of_episodes(outside), *box)
         samples = bootstrap_seed(rng, data.episode_starts[members],
                                  data.episode_lengths[members], config.n_members)
         fresh = round_index == 0 or not config.warm_start
