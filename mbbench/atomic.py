@@ -54,6 +54,16 @@ def write_json_atomic(target: str | os.PathLike, obj: Any) -> None:
     write_text_atomic(target, json.dumps(obj, indent=2, sort_keys=True) + "\n")
 
 
+def read_json(path: str | os.PathLike, hint: str = "") -> Any:
+    """Parse a JSON file we wrote, turning a corrupt one into a clear :class:`MbbenchError`."""
+    from mbbench.errors import MbbenchError
+
+    try:
+        return json.loads(Path(path).read_text())
+    except json.JSONDecodeError as exc:
+        raise MbbenchError(f"{path}: not valid JSON ({exc}){hint}") from None
+
+
 def replace_directory(staged: Path, target: Path) -> None:
     """Move a fully written directory ``staged`` onto ``target``.
 

@@ -138,6 +138,39 @@ def _cmd_demo(args: argparse.Namespace) -> None:
     print(f"\nfull leaderboard: {target} (figure: {out / 'ari.png'})")
 
 
+def _cmd_generate(args: argparse.Namespace) -> None:
+    from mbbench.datasets.pipeline import Generation, default_workdir, generate, generation_tasks
+
+    gen = Generation(
+        tasks=generation_tasks(args.task), preset=args.preset, stage=args.stage,
+        workers=args.workers, backend=args.backend,
+        from_zoo=Path(args.from_zoo) if args.from_zoo else None,
+        export_zoo=Path(args.export_zoo) if args.export_zoo else None,
+        workdir=Path(args.workdir) if args.workdir else default_workdir(),
+        progress=not args.quiet,
+    )
+    print(f"mbbench generate: {', '.join(gen.tasks)} ({gen.preset} preset, stage {gen.stage}); "
+          f"work files under {gen.workdir}, datasets under {storage.datasets_root()}")
+    generate(gen)
+
+
+def _cmd_verify(args: argparse.Namespace) -> None:
+    from mbbench.datasets import manifest
+
+    rows = manifest.verify(args.manifest, args.ids or None)
+    width = max(len(r["id"]) for r in rows)
+    for r in rows:
+        detail = r["actual"][:12] if r["status"] != "unreadable" else r["actual"]
+        print(f"  {r['id']:<{width}}  {r['status']:<10}  manifest {r['expected'][:12]}  "
+              f"local {detail or '-'}")
+    bad = [r for r in rows if r["status"] in ("mismatch", "unreadable")]
+    missing = [r for r in rows if r["status"] == "missing"]
+    print(f"{len(rows) - len(bad) - len(missing)} ok, {len(bad)} bad, {len(missing)} missing")
+    if bad or (missing and args.ids):
+        raise MbbenchError(f"{len(bad)} dataset(s) differ from the manifest, "
+                           f"{len(missing)} missing")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mbbench",
@@ -195,6 +228,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="leaderboard", help="folder for README.md and the figure")
     p.add_argument("--print", action="store_true", help="also print the markdown")
     p.add_argument("--note", help="a sentence shown at the top of the page")
+
+    p = add("generate", _cmd_generate,
+            "train behaviour policies, select tiers, collect rollouts, build the datasets")
+    p.add_argument("task", help="task name(s), comma-separated (hopper, door, ...), or 'all'")
+    p.add_argument("--preset", default="smoke", help="smoke (default), standard or paper")
+    p.add_argument("--stage", default="all", help="train, select, collect, mix or all (default)")
+    p.add_argument("--workers", type=int, default=1, help="parallel seeds / behaviours")
+    p.add_argument("--backend", default="loky", choices=["loky", "ray"],
+                   help="joblib backend; ray needs the ray extra")
+    p.add_argument("--from-zoo", metavar="DIR",
+                   help="skip train and select: collect from the policies of this zoo")
+    p.add_argument("--export-zoo", metavar="DIR",
+                   help="after select, copy the chosen policies into this zoo folder")
+    p.add_argument("--workdir", help="work files (default runs/generate or $MBBENCH_WORKDIR)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+    p = add("verify", _cmd_verify, "check local datasets against a datasets.json manifest")
+    p.add_argument("ids", nargs="*", help="dataset ids (default: every one in the manifest)")
+    p.add_argument("--manifest", help="manifest file (default <datasets root>/datasets.json; "
+                                      "the committed standard one is zoo/datasets.json)")
 
     p = add("demo", _cmd_demo, "run every method on the built-in toy datasets, print the board")
     p.add_argument("--seeds", type=int, default=2)

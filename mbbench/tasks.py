@@ -15,6 +15,7 @@ Presets:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from mbbench.errors import MbbenchError
 
@@ -36,7 +37,13 @@ class Recipe:
     eval_episodes: int  # episodes per checkpoint evaluation of the deterministic policy
     transitions_per_policy: int  # collection budget per behaviour policy (whole episodes)
     exploration_sigma: float  # std of the Gaussian noise added to the deterministic action
-    n_envs: int = 4  # vectorised environments for training and collection
+    n_envs: int = 4  # vectorised environments for training
+    hyperparameters: tuple[tuple[str, Any], ...] = ()  # extra SB3 constructor arguments
+    normalise: bool = False  # train behind VecNormalize (observations and rewards)
+    collect_envs: int = 8  # vectorised environments for evaluation and collection
+
+    def algorithm_kwargs(self) -> dict[str, Any]:
+        return dict(self.hyperparameters)
 
 
 @dataclass(frozen=True)
@@ -66,12 +73,23 @@ class Task:
         return (returns - self.ref_random) / (self.ref_expert - self.ref_random)
 
 
-def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int) -> dict[str, Recipe]:
-    """The three presets of a task. Standard budgets are provisional until generation lands."""
+#: SB3 PPO settings measured on these machines (DEPENDENCIES.md): 4 envs, 512 steps each per
+#: update, minibatches of 64, defaults otherwise.
+STANDARD_PPO = (("n_steps", 512), ("batch_size", 64))
+#: Smoke: 4 updates of 1,024 steps, each followed by a checkpoint, so selection has 5 per seed.
+SMOKE_PPO = (("n_steps", 256), ("batch_size", 64), ("n_epochs", 4))
+
+
+def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
+             normalise: bool = False) -> dict[str, Recipe]:
+    """The three presets of a task: smoke (tests), standard (the board), paper (Table 7)."""
     return {
-        "smoke": Recipe("PPO", 8_192, 6, 4_096, 2, 2_000, 0.2),
-        "standard": Recipe("PPO", standard_steps, 6, standard_steps // 10, 5, 100_000, 0.2),
-        "paper": Recipe(paper_algorithm, 1_000_000, 6, 50_000, 10, 500_000, paper_sigma, 1),
+        "smoke": Recipe("PPO", 4_096, 6, 1_024, 2, 2_000, 0.2, hyperparameters=SMOKE_PPO,
+                        collect_envs=4),
+        "standard": Recipe("PPO", standard_steps, 6, standard_steps // 20, 5, 100_000, 0.2,
+                           hyperparameters=STANDARD_PPO, normalise=normalise),
+        "paper": Recipe(paper_algorithm, 1_000_000, 6, 50_000, 10, 500_000, paper_sigma,
+                        n_envs=1),
     }
 
 
@@ -95,11 +113,11 @@ TASKS: dict[str, Task] = {
              "D4RL has no humanoid references; normalised scores are not reported",
              _recipes("SAC", 0.2, 300_000)),
         Task("hammer", "AdroitHandHammer-v1", "hand", -274.856578, 12794.134825156867,
-             D4RL_SOURCE, _recipes("SAC", 0.2, 1_000_000), _ADROIT_NOTE),
+             D4RL_SOURCE, _recipes("SAC", 0.2, 1_000_000, normalise=True), _ADROIT_NOTE),
         Task("door", "AdroitHandDoor-v1", "hand", -56.512833, 2880.5693087298737,
-             D4RL_SOURCE, _recipes("TD3", 0.2, 1_000_000), _ADROIT_NOTE),
+             D4RL_SOURCE, _recipes("TD3", 0.2, 1_000_000, normalise=True), _ADROIT_NOTE),
         Task("pen", "AdroitHandPen-v1", "hand", 96.262799, 3076.8331017826877,
-             D4RL_SOURCE, _recipes("SAC", 0.2, 1_000_000)),
+             D4RL_SOURCE, _recipes("SAC", 0.2, 1_000_000, normalise=True)),
         Task("toy", "mbbench/PointMass-v0", "toy", None, None,
              "synthetic task (mbbench.datasets.toy); no reference returns"),
     ]

@@ -8,12 +8,15 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 PACKAGES = ("mbbench", "numpy", "scipy", "scikit-learn", "torch", "minari")
+#: The simulator and training stack, recorded with every generated dataset.
+GENERATOR_PACKAGES = ("mbbench", "numpy", "torch", "mujoco", "gymnasium", "gymnasium-robotics",
+                      "stable-baselines3", "minari")
 
 
 @functools.cache
-def package_versions() -> dict[str, str]:
+def package_versions(packages: tuple[str, ...] = PACKAGES) -> dict[str, str]:
     versions = {}
-    for name in PACKAGES:
+    for name in packages:
         try:
             versions[name] = version(name)
         except PackageNotFoundError:

@@ -45,7 +45,8 @@ def make_imbalanced(
     rank[ranked] = np.arange(data.n_episodes) - np.repeat(first_of_label, counts)
     keep = rank < keep_counts[labels]
     return data.select_episodes(keep).with_metadata(
-        variant="imbalanced", imbalanced_shares=list(shares)
+        variant="imbalanced", imbalanced_shares=list(shares),
+        source_episodes=np.flatnonzero(keep).tolist(),  # indices into the mixed dataset
     )
 
 

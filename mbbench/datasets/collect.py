@@ -1,0 +1,102 @@
+"""Stage 3, collect: roll every selected behaviour policy out with exploration noise.
+
+Behaviour ``label`` uses episode seeds ``COLLECT_SEED + label * SEED_STRIDE + j`` (the env reset
+seed and the seed of the episode's N(0, sigma) action noise, see ``rollout``), keeps whole
+episodes until ``transitions_per_policy`` is reached, and is written to
+``collect/behaviour-<label>.npz`` with a ``.json`` record. A finished behaviour whose record
+matches the policy's sha256 and the recipe is skipped, so a killed stage resumes where it was.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from mbbench.atomic import write_json_atomic
+from mbbench.d4rl_io import write_npz
+from mbbench.datasets.policy_io import file_sha256, load_policy
+from mbbench.datasets.rollout import run_episodes
+from mbbench.errors import MbbenchError
+from mbbench.tasks import get_task
+
+COLLECT_SEED = 100_000_000
+SEED_STRIDE = 10_000_000
+
+
+@dataclass(frozen=True)
+class CollectJob:
+    """One behaviour policy of one task: its weights and where its rollouts go."""
+
+    task: str
+    preset: str
+    label: int
+    weights: str  # weights-only policy path without suffix
+    sha256: str  # expected sha256 of the weights file
+    out: str  # .npz path
+    progress: bool = False
+
+
+def first_episode_seed(label: int) -> int:
+    return COLLECT_SEED + label * SEED_STRIDE
+
+
+def record_path(out: str | Path) -> Path:
+    return Path(out).with_suffix(".json")
+
+
+def expected_record(job: CollectJob) -> dict[str, Any]:
+    """The parts of a behaviour's record that must match for its rollouts to be reused."""
+    recipe = get_task(job.task).recipe(job.preset)
+    return {"label": job.label, "policy_sha256": job.sha256,
+            "budget_transitions": recipe.transitions_per_policy,
+            "sigma": recipe.exploration_sigma, "n_envs": recipe.collect_envs,
+            "first_episode_seed": first_episode_seed(job.label)}
+
+
+def is_collected(job: CollectJob) -> bool:
+    path = record_path(job.out)
+    if not (path.is_file() and Path(job.out).is_file()):
+        return False
+    try:
+        record = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return False
+    return all(record.get(k) == v for k, v in expected_record(job).items())
+
+
+def check_policy_file(weights: str | Path, sha256: str) -> None:
+    """The policy's weights file exists and has the recorded sha256."""
+    path = Path(weights).with_suffix(".pt")
+    if not path.is_file() or not Path(weights).with_suffix(".json").is_file():
+        raise MbbenchError(f"{Path(weights)}: policy file missing (.pt or .json)")
+    actual = file_sha256(path)
+    if actual != sha256:
+        raise MbbenchError(f"{path}: sha256 mismatch (manifest {sha256[:12]}, file "
+                           f"{actual[:12]}); the policy was changed or corrupted")
+
+
+def collect_behaviour(job: CollectJob) -> dict[str, Any]:
+    """Collect one behaviour's rollouts (or reuse finished ones); return its record."""
+    if is_collected(job):
+        return json.loads(record_path(job.out).read_text())
+    torch.set_num_threads(1)
+    check_policy_file(job.weights, job.sha256)
+    recipe = get_task(job.task).recipe(job.preset)
+    rollouts = run_episodes(
+        get_task(job.task), load_policy(job.weights), first_seed=first_episode_seed(job.label),
+        sigma=recipe.exploration_sigma, n_envs=recipe.collect_envs,
+        budget_transitions=recipe.transitions_per_policy, progress=job.progress,
+        desc=f"{job.task} behaviour {job.label}",
+    )
+    data = rollouts.data.with_labels(np.full(rollouts.data.n_episodes, job.label))
+    write_npz(data, job.out)
+    record = {**expected_record(job), "n_episodes": data.n_episodes,
+              "n_transitions": data.n_transitions, "sha256": data.sha256(),
+              "mean_return": float(data.episode_returns.mean())}
+    write_json_atomic(record_path(job.out), record)
+    return record

@@ -1,0 +1,99 @@
+"""Stage 4, mix: the six behaviours' rollouts -> the mixed, imbalanced and noisy datasets.
+
+``mixed`` holds every collected episode in one seeded random order (so that no method can read
+the behaviour off the position of an episode); ``imbalanced`` and ``noisy`` are built from it by
+``variants`` with their own seeded generators. Each is stored as the Minari dataset
+``mbbench/<task>/<preset>-<variant>-v0`` with the ground-truth labels, the selection table, the
+recipe, the software versions and every episode's reset seed in its metadata, and its sha256
+goes into ``datasets.json``. ``mix.json`` in the work folder records which collected inputs
+produced which outputs, so rerunning skips datasets that are already in place.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mbbench import storage
+from mbbench.atomic import read_json, write_json_atomic
+from mbbench.benchmark.provenance import GENERATOR_PACKAGES, git_commit, package_versions
+from mbbench.d4rl_io import read_d4rl_file
+from mbbench.data import Trajectories
+from mbbench.datasets import manifest
+from mbbench.datasets.collect import first_episode_seed
+from mbbench.datasets.envs import register_task_envs
+from mbbench.datasets.variants import build_variant
+from mbbench.tasks import VARIANTS, dataset_id, get_task
+
+#: Root of the variant generators: variant i uses default_rng([MIX_SEED, i]).
+MIX_SEED = 20_240_721
+
+
+def mix_task(task_name: str, preset: str, selection: dict, collected: list[dict],
+             npz_paths: list[Path], record_file: Path) -> dict[str, str]:
+    """Build and store the three variants unless ``record_file`` shows they are in place."""
+    inputs = [c["sha256"] for c in collected]
+    ids = {v: dataset_id(task_name, preset, v) for v in VARIANTS}
+    if _up_to_date(record_file, inputs, ids):
+        return read_json(record_file)["outputs"]
+    task = get_task(task_name)
+    register_task_envs(task)  # the env spec goes into the Minari metadata
+    parts = [read_d4rl_file(p) for p in npz_paths]
+    seeds = np.concatenate([first_episode_seed(c["label"]) + np.arange(c["n_episodes"])
+                            for c in collected])
+    joined = Trajectories.concatenate(parts, metadata=_metadata(task_name, preset, selection))
+    order = np.random.default_rng([MIX_SEED, len(VARIANTS)]).permutation(joined.n_episodes)
+    mixed = joined.select_episodes(order)
+    seeds = seeds[order]
+    outputs = {}
+    for index, variant in enumerate(VARIANTS):
+        data = build_variant(mixed, variant, np.random.default_rng([MIX_SEED, index]))
+        kept = np.asarray(data.metadata.get("source_episodes", np.arange(mixed.n_episodes)))
+        data = data.with_metadata(episode_seeds=seeds[kept].tolist())
+        storage.save_dataset(data, ids[variant], overwrite=True,
+                             description=_description(task_name, preset, variant))
+        summary = storage.read_summary(ids[variant])
+        manifest.update_manifest({ids[variant]: manifest.manifest_entry(
+            ids[variant], summary, {"task": task_name, "preset": preset, "variant": variant})})
+        outputs[ids[variant]] = summary["sha256"]
+    write_json_atomic(record_file, {"inputs": inputs, "outputs": outputs})
+    return outputs
+
+
+def _up_to_date(record_file: Path, inputs: list[str], ids: dict[str, str]) -> bool:
+    if not record_file.is_file():
+        return False
+    record = read_json(record_file)
+    if record.get("inputs") != inputs:
+        return False
+    outputs = record.get("outputs", {})
+    return all(storage.exists(i) and storage.read_summary(i)["sha256"] == outputs.get(i)
+               for i in ids.values())
+
+
+def _metadata(task_name: str, preset: str, selection: dict) -> dict[str, Any]:
+    task = get_task(task_name)
+    recipe = task.recipe(preset)
+    return {
+        "task": task.name, "env_id": task.env_id, "domain": task.domain, "preset": preset,
+        "policies": selection["policies"],
+        "selection": {k: v for k, v in selection.items() if k != "policies"},
+        "recipe": asdict(recipe),
+        "collection": {"first_episode_seed_per_label": [first_episode_seed(p["label"]) for p
+                                                        in selection["policies"]],
+                       "sigma": recipe.exploration_sigma, "noise": "N(0, sigma) per episode "
+                       "from default_rng(episode seed), clipped to the action box"},
+        "reference_scores": {"random": task.ref_random, "expert": task.ref_expert,
+                             "source": task.ref_source},
+        "env_notes": task.notes,
+        "versions": package_versions(GENERATOR_PACKAGES),
+        "git_commit": git_commit(),
+    }
+
+
+def _description(task_name: str, preset: str, variant: str) -> str:
+    return (f"mbbench {variant} dataset of task {task_name} ({preset} preset): six behaviour "
+            "policies (2 expert, 2 intermediate, 2 weak) with ground-truth labels")

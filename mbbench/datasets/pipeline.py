@@ -1,0 +1,175 @@
+"""``mbbench generate``: train -> select -> collect -> mix, resumable, for one or many tasks.
+
+Work files live under ``<workdir>/<preset>/<task>/`` (default workdir ``runs/generate``, or
+``$MBBENCH_WORKDIR``)::
+
+    train/seed-<s>/   one training run (see ``train``)
+    select.json       the six chosen policies (see ``select``)
+    collect/          behaviour-<label>.npz + .json (see ``collect``)
+    mix.json          which inputs produced which stored datasets (see ``mix``)
+
+Every stage skips what is finished and resumes what is half done, so rerunning the same
+command after an interruption completes the work. ``--from-zoo`` replaces train + select by the
+published policies. Seeds and tasks fan out through the project's joblib runner.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mbbench.atomic import write_json_atomic
+from mbbench.benchmark.runner import run_parallel
+from mbbench.datasets.collect import CollectJob, collect_behaviour, is_collected, record_path
+from mbbench.datasets.envs import make_env
+from mbbench.datasets.mix import mix_task
+from mbbench.datasets.select import Checkpoint, format_selection, select_policies
+from mbbench.datasets.train import TrainJob, read_progress, train_seed
+from mbbench.datasets.zoo import export_to_zoo, selection_from_zoo
+from mbbench.errors import MbbenchError
+from mbbench.tasks import TASKS, check_preset, get_task
+
+STAGES = ("train", "select", "collect", "mix")
+
+
+def default_workdir() -> Path:
+    return Path(os.environ.get("MBBENCH_WORKDIR", "runs/generate"))
+
+
+def generation_tasks(spec: str) -> list[str]:
+    """Task names from ``hopper``, ``hopper,door`` or ``all`` (every simulated task)."""
+    simulated = [name for name, task in TASKS.items() if task.domain != "toy"]
+    names = simulated if spec == "all" else [s.strip() for s in spec.split(",") if s.strip()]
+    tasks = [get_task(n).name for n in names]
+    if "toy" in tasks:
+        raise MbbenchError("the toy task is not generated: its datasets are built on the fly "
+                           "(`mbbench info toy`)")
+    return tasks
+
+
+@dataclass
+class Generation:
+    """One ``generate`` call's settings and where its work files go."""
+
+    tasks: Sequence[str]
+    preset: str
+    stage: str = "all"
+    workers: int = 1
+    backend: str = "loky"
+    from_zoo: Path | None = None
+    export_zoo: Path | None = None
+    workdir: Path = field(default_factory=default_workdir)
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        check_preset(self.preset)
+        if self.stage != "all" and self.stage not in STAGES:
+            raise MbbenchError(f"unknown stage {self.stage!r}; known: all, {', '.join(STAGES)}")
+        if self.from_zoo is not None and self.stage in ("train", "select"):
+            raise MbbenchError(f"--from-zoo replaces the train and select stages; "
+                               f"--stage {self.stage} makes no sense with it")
+        self.workdir = Path(self.workdir).resolve()
+
+    def folder(self, task: str) -> Path:
+        return self.workdir / self.preset / task
+
+    def runs(self, stage: str) -> bool:
+        if self.from_zoo is not None and stage in ("train", "select"):
+            return False
+        return self.stage in ("all", stage)
+
+
+def generate(gen: Generation, report=print) -> dict[str, dict[str, str]]:
+    """Run the requested stages for every task; return ``{task: {dataset id: sha256}}``."""
+    for task in gen.tasks:
+        make_env(get_task(task)).close()  # an env that cannot build fails before any work
+    if gen.runs("train"):
+        _train(gen)
+    outputs: dict[str, dict[str, str]] = {}
+    for task in gen.tasks:
+        if gen.runs("select"):
+            _select(gen, task, report)
+        elif gen.from_zoo is not None and gen.stage in ("all", "collect"):
+            selection = selection_from_zoo(gen.from_zoo, task, gen.preset)
+            write_json_atomic(gen.folder(task) / "select.json", selection)
+            report(f"{task}: policies from {selection['source']}")
+        if gen.export_zoo is not None:
+            selection = _read_selection(gen, task)
+            path = export_to_zoo(selection, task, gen.preset,
+                                 get_task(task).recipe(gen.preset).algorithm, gen.export_zoo)
+            report(f"{task}: policies exported to {path}")
+    if gen.runs("collect"):
+        _collect(gen)
+    if gen.runs("mix"):
+        for task in gen.tasks:
+            outputs[task] = _mix(gen, task)
+            for dataset, sha in outputs[task].items():
+                report(f"{dataset}  sha256 {sha}")
+    return outputs
+
+
+def _train(gen: Generation) -> None:
+    jobs = [TrainJob(task, gen.preset, seed, str(gen.folder(task) / "train" / f"seed-{seed}"),
+                     progress=gen.progress and gen.workers == 1)
+            for task in gen.tasks for seed in range(get_task(task).recipe(gen.preset).n_seeds)]
+    for _ in run_parallel(train_seed, jobs, workers=gen.workers, backend=gen.backend,
+                          progress=gen.progress, desc="train seeds"):
+        pass
+
+
+def _select(gen: Generation, task: str, report) -> dict:
+    recipe = get_task(task).recipe(gen.preset)
+    checkpoints = []
+    for seed in range(recipe.n_seeds):
+        directory = gen.folder(task) / "train" / f"seed-{seed}"
+        record = read_progress(directory)
+        if record is None or not record.get("done"):
+            raise MbbenchError(f"{task}: seed {seed} has not finished training ({directory}); "
+                               "run `--stage train` first")
+        checkpoints += [Checkpoint(seed, c["step"], c["return_mean"], c["return_std"],
+                                   str(directory / c["weights"]), c["sha256"])
+                        for c in record["checkpoints"]]
+    selection = select_policies(checkpoints, task, recipe.algorithm, get_task(task).ref_random)
+    write_json_atomic(gen.folder(task) / "select.json", selection)
+    normalised = get_task(task).normalised_score if get_task(task).ref_expert else None
+    report(f"{task} ({gen.preset}): selected behaviour policies\n"
+           + format_selection(selection, normalised))
+    return selection
+
+
+def _read_selection(gen: Generation, task: str) -> dict:
+    path = gen.folder(task) / "select.json"
+    if not path.is_file():
+        raise MbbenchError(f"{task}: no selection at {path}; run `--stage select` first "
+                           "(or use --from-zoo)")
+    return json.loads(path.read_text())
+
+
+def _collect_jobs(gen: Generation, task: str) -> list[CollectJob]:
+    selection = _read_selection(gen, task)
+    return [CollectJob(task, gen.preset, p["label"], p["weights"], p["sha256"],
+                       str(gen.folder(task) / "collect" / f"behaviour-{p['label']}.npz"),
+                       progress=gen.progress and gen.workers == 1)
+            for p in selection["policies"]]
+
+
+def _collect(gen: Generation) -> None:
+    jobs = [job for task in gen.tasks for job in _collect_jobs(gen, task)]
+    for _ in run_parallel(collect_behaviour, jobs, workers=gen.workers, backend=gen.backend,
+                          progress=gen.progress, desc="collect behaviours"):
+        pass
+
+
+def _mix(gen: Generation, task: str) -> dict[str, str]:
+    jobs = _collect_jobs(gen, task)
+    records = []
+    for job in jobs:
+        if not is_collected(job):
+            raise MbbenchError(f"{task}: behaviour {job.label} not collected for the current "
+                               f"selection ({job.out}); run `--stage collect` first")
+        records.append(json.loads(record_path(job.out).read_text()))
+    return mix_task(task, gen.preset, _read_selection(gen, task), records,
+                    [Path(j.out) for j in jobs], gen.folder(task) / "mix.json")

@@ -1,0 +1,133 @@
+"""Stage 2, select: six behaviour policies from six distinct seeds, two per tier.
+
+Returns are placed on a task scale where 0 is the floor (the task's random-policy reference
+return, or the worst evaluated checkpoint where the task has none) and 1 is the best evaluated
+checkpoint of any seed. Tier targets on that scale:
+
+    expert        1.0     (a seed's best checkpoint)     band >= 0.85
+    intermediate  0.625   (55-70% of the expert return)  band 0.55-0.70
+    weak          0.325   (25-40%)                       band 0.25-0.40
+
+Each seed's candidate for a tier is its checkpoint closest to the target; the six seeds are
+then assigned to the slots (expert, expert, intermediate, intermediate, weak, weak) by the
+assignment with the smallest total distance to the targets, found exhaustively (90 assignments
+for 6 seeds). The two policies of a tier are therefore close in return (the paper's "similar
+behavioural patterns" difficulty) and the tiers are as far apart as the checkpoints allow.
+``tiers_met`` says whether every chosen policy fell inside its band; barely trained runs (the
+smoke preset) do not, and the selection says so rather than failing.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from mbbench.errors import MbbenchError
+
+SLOTS = ("expert", "expert", "intermediate", "intermediate", "weak", "weak")
+TIER_TARGETS = {"expert": 1.0, "intermediate": 0.625, "weak": 0.325}
+TIER_BANDS = {"expert": (0.85, np.inf), "intermediate": (0.55, 0.70), "weak": (0.25, 0.40)}
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """One evaluated checkpoint of one training seed."""
+
+    seed: int
+    step: int
+    return_mean: float
+    return_std: float
+    weights: str  # path of the weights-only policy, without suffix
+    sha256: str
+
+
+@dataclass(frozen=True)
+class Chosen:
+    """A selected behaviour policy: its label (slot), tier and where it came from."""
+
+    label: int
+    tier: str
+    seed: int
+    step: int
+    return_mean: float
+    return_std: float
+    fraction: float  # return on the task scale (0 = floor, 1 = best checkpoint)
+    weights: str
+    sha256: str
+    policy_id: str
+
+
+def select_policies(checkpoints: Sequence[Checkpoint], task_name: str, algorithm: str,
+                    floor: float | None = None) -> dict:
+    """The selection record: the six chosen policies (label order = SLOTS) and the scale."""
+    seeds = sorted({c.seed for c in checkpoints})
+    if len(seeds) < len(SLOTS):
+        raise MbbenchError(f"{task_name}: selection needs {len(SLOTS)} trained seeds, found "
+                           f"{len(seeds)} ({', '.join(map(str, seeds)) or 'none'})")
+    means = np.array([c.return_mean for c in checkpoints])
+    low = float(means.min()) if floor is None else float(floor)
+    best = float(means.max())
+    span = best - low if best > low else 1.0
+    fraction = {c: (c.return_mean - low) / span for c in checkpoints}
+    by_seed = {s: [c for c in checkpoints if c.seed == s] for s in seeds}
+    candidate = {
+        (s, tier): min(by_seed[s], key=lambda c, t=target: (abs(fraction[c] - t), c.step))
+        for s in seeds for tier, target in TIER_TARGETS.items()
+    }
+    cost = {key: abs(fraction[c] - TIER_TARGETS[key[1]]) for key, c in candidate.items()}
+    chosen_seeds = min(_assignments(seeds),
+                       key=lambda a: (sum(cost[s, tier] for s, tier in zip(a, SLOTS, strict=True)),
+                                      a))
+    chosen = []
+    for label, (seed, tier) in enumerate(zip(chosen_seeds, SLOTS, strict=True)):
+        c = candidate[seed, tier]
+        chosen.append(Chosen(label, tier, c.seed, c.step, c.return_mean, c.return_std,
+                             round(float(fraction[c]), 6), c.weights, c.sha256,
+                             f"{task_name}-{algorithm.lower()}-seed{c.seed}-step{c.step}"))
+    return {
+        "policies": [asdict(c) for c in chosen],
+        "scale": {"floor": low, "best": best, "floor_source": "task reference (random policy)"
+                  if floor is not None else "worst evaluated checkpoint"},
+        "tier_targets": TIER_TARGETS,
+        "tier_bands": {k: [v[0], None if np.isinf(v[1]) else v[1]] for k, v in TIER_BANDS.items()},
+        "tiers_met": all(TIER_BANDS[c.tier][0] <= c.fraction <= TIER_BANDS[c.tier][1]
+                         for c in chosen),
+        "tiers_separated": _separated(chosen),
+    }
+
+
+def _assignments(seeds: Sequence[int]):
+    """Every way to fill the six slots with distinct seeds, each tier's pair unordered."""
+    for experts in itertools.combinations(seeds, 2):
+        rest = [s for s in seeds if s not in experts]
+        for middles in itertools.combinations(rest, 2):
+            for weaks in itertools.combinations([s for s in rest if s not in middles], 2):
+                yield (*experts, *middles, *weaks)
+
+
+def _separated(chosen: Sequence[Chosen]) -> bool:
+    """Every expert above every intermediate above every weak policy (by mean return)."""
+    tiers = [[c.return_mean for c in chosen if c.tier == t] for t in TIER_TARGETS]
+    return all(min(upper) > max(lower) for upper, lower in itertools.pairwise(tiers))
+
+
+def format_selection(selection: dict, normalised=None) -> str:
+    """The selection as a table like the paper's Table 6 (one row per behaviour policy)."""
+    lines = [f"{'label':>5}  {'tier':<12} {'seed':>4} {'step':>9}  {'return':>18}  "
+             f"{'scale':>6}" + ("  normalised" if normalised else "")]
+    for p in selection["policies"]:
+        ret = f"{p['return_mean']:.1f} +- {p['return_std']:.1f}"
+        row = (f"{p['label']:>5}  {p['tier']:<12} {p['seed']:>4} {p['step']:>9}  {ret:>18}  "
+               f"{p['fraction']:>6.3f}")
+        if normalised:
+            row += f"  {100 * normalised(p['return_mean']):>10.1f}"
+        lines.append(row)
+    verdict = "tiers met" if selection["tiers_met"] else "tiers NOT met (see the bands)"
+    verdict += ", separated" if selection["tiers_separated"] else ", NOT separated"
+    lines.append(f"scale 0 = {selection['scale']['floor']:.1f} "
+                 f"({selection['scale']['floor_source']}), 1 = {selection['scale']['best']:.1f};"
+                 f" {verdict}")
+    return "\n".join(lines)

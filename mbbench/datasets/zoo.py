@@ -1,0 +1,84 @@
+"""The policy zoo: selected behaviour policies as weights-only files plus ``manifest.json``.
+
+Layout: ``<zoo>/<task>/<policy_id>.pt`` + ``.json`` and one ``<zoo>/manifest.json``::
+
+    {"format": "mbbench-zoo-v1",
+     "policies": [{"task": "hopper", "preset": "standard", "label": 0, "tier": "expert",
+                   "algorithm": "PPO", "seed": 3, "step": 300032, "return_mean": ...,
+                   "return_std": ..., "fraction": ..., "policy_id": ..., "path": "hopper/...",
+                   "sha256": ...}, ...],
+     "selections": {"hopper/standard": {scale, tier targets, tiers_met, ...}}}
+
+``--from-zoo`` turns a zoo back into a selection, checking every file's sha256 first, so that
+collection never runs a policy other than the one published.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+from typing import Any
+
+from mbbench.atomic import atomic_path, read_json, write_json_atomic
+from mbbench.datasets.collect import check_policy_file
+from mbbench.datasets.select import SLOTS
+from mbbench.errors import MbbenchError
+
+FORMAT = "mbbench-zoo-v1"
+MANIFEST = "manifest.json"
+
+
+def read_zoo(directory: str | Path) -> dict[str, Any]:
+    path = Path(directory) / MANIFEST
+    if not path.is_file():
+        raise MbbenchError(f"{path}: zoo manifest missing")
+    doc = read_json(path)
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise MbbenchError(f"{path}: not an mbbench zoo manifest (format {FORMAT})")
+    return doc
+
+
+def export_to_zoo(selection: dict, task: str, preset: str, algorithm: str,
+                  directory: str | Path) -> Path:
+    """Copy a task's six selected policies into the zoo and merge them into its manifest."""
+    directory = Path(directory)
+    doc = read_zoo(directory) if (directory / MANIFEST).is_file() else {
+        "format": FORMAT, "policies": [], "selections": {}}
+    entries = []
+    for policy in selection["policies"]:
+        relative = f"{task}/{policy['policy_id']}"
+        for suffix in (".pt", ".json"):
+            with atomic_path(directory / (relative + suffix)) as tmp:
+                shutil.copyfile(Path(policy["weights"]).with_suffix(suffix), tmp)
+        entries.append({**{k: v for k, v in policy.items() if k != "weights"},
+                        "task": task, "preset": preset, "algorithm": algorithm,
+                        "path": relative})
+    doc["policies"] = [p for p in doc["policies"]
+                       if (p["task"], p["preset"]) != (task, preset)] + entries
+    doc["policies"].sort(key=lambda p: (p["task"], p["preset"], p["label"]))
+    doc["selections"][f"{task}/{preset}"] = {k: v for k, v in selection.items()
+                                             if k != "policies"}
+    write_json_atomic(directory / MANIFEST, doc)
+    return directory / MANIFEST
+
+
+def selection_from_zoo(directory: str | Path, task: str, preset: str) -> dict:
+    """The selection record of ``task`` stored in the zoo, every policy file checked."""
+    directory = Path(directory)
+    doc = read_zoo(directory)
+    policies = [p for p in doc["policies"] if p["task"] == task]
+    presets = sorted({p["preset"] for p in policies})
+    if not policies:
+        raise MbbenchError(f"{directory}: the zoo has no policies for task {task!r}")
+    source_preset = preset if preset in presets else presets[0]
+    policies = sorted((p for p in policies if p["preset"] == source_preset),
+                      key=lambda p: p["label"])
+    if [p["label"] for p in policies] != list(range(len(SLOTS))):
+        raise MbbenchError(f"{directory}: task {task!r} needs labels 0-{len(SLOTS) - 1} in the "
+                           f"zoo, found {[p['label'] for p in policies]}")
+    for p in policies:
+        check_policy_file(directory / p["path"], p["sha256"])
+    chosen = [{**{k: v for k, v in p.items() if k not in ("path", "task", "preset")},
+               "weights": str(directory / p["path"])} for p in policies]
+    return {**doc["selections"].get(f"{task}/{source_preset}", {}), "policies": chosen,
+            "source": f"zoo {directory} ({source_preset} preset)"}
