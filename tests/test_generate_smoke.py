@@ -1,0 +1,184 @@
+"""End-to-end generation on the smoke preset: Hopper, one Adroit task, determinism, resume."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mbbench import storage
+from mbbench.datasets import manifest
+from mbbench.datasets.policy_io import file_sha256
+from mbbench.datasets.train import TrainJob, read_progress, train_seed
+from mbbench.datasets.variants import IMBALANCED_SHARES
+from mbbench.tasks import VARIANTS, dataset_id
+
+pytestmark = pytest.mark.slow
+
+
+def generate_cmd(task: str, workdir: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "mbbench.cli", "generate", task, "--preset", "smoke",
+            "--workdir", str(workdir), "--quiet", *extra]
+
+
+def run_cli(args: list[str], root: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "MINARI_DATASETS_PATH": str(root)}
+    return subprocess.run(args, env=env, capture_output=True, text=True, timeout=600)
+
+
+def generated_shas(root: Path, task: str) -> dict[str, str]:
+    return {v: manifest.read_manifest(root / "datasets.json")[dataset_id(task, "smoke", v)]
+            ["sha256"] for v in VARIANTS}
+
+
+@pytest.fixture(scope="session")
+def hopper_smoke(tmp_path_factory):
+    """`mbbench generate hopper --preset smoke`, run once for the whole session."""
+    base = tmp_path_factory.mktemp("hopper-smoke")
+    out = run_cli(generate_cmd("hopper", base / "work"), base / "minari")
+    assert out.returncode == 0, out.stderr[-2000:]
+    return base, out.stdout
+
+
+def load(root: Path, task: str, variant: str, monkeypatch):
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
+    return storage.load_dataset(dataset_id(task, "smoke", variant), verify=True)
+
+
+def test_hopper_smoke_builds_three_labelled_variants(hopper_smoke, monkeypatch):
+    base, stdout = hopper_smoke
+    assert "selected behaviour policies" in stdout and stdout.count("sha256") == 3
+    mixed, imbalanced, noisy = (load(base / "minari", "hopper", v, monkeypatch)
+                                for v in VARIANTS)
+    assert mixed.n_behaviours == 6 and sorted(set(mixed.labels)) == list(range(6))
+    policies = mixed.metadata["policies"]
+    assert [p["tier"] for p in policies] == ["expert"] * 2 + ["intermediate"] * 2 + ["weak"] * 2
+    assert len({p["seed"] for p in policies}) == 6
+    # each behaviour has at least its budget of whole episodes
+    per_label = np.bincount(mixed.step_labels(), minlength=6)
+    assert (per_label >= 2_000).all()
+    assert len(mixed.metadata["episode_seeds"]) == mixed.n_episodes
+    # imbalanced: shares 5:5:3:3:1:1 within one trajectory
+    counts = np.bincount(imbalanced.labels, minlength=6)
+    scale = counts[0] / IMBALANCED_SHARES[0]
+    assert np.all(np.abs(counts - scale * np.array(IMBALANCED_SHARES)) <= 1), counts
+    # noisy differs from mixed only in observations and actions
+    for name in ("rewards", "terminations", "truncations", "episode_starts", "labels"):
+        np.testing.assert_array_equal(getattr(noisy, name), getattr(mixed, name))
+    for name in ("observations", "actions"):
+        diff = getattr(noisy, name) - getattr(mixed, name)
+        span = getattr(mixed, name).max(0) - getattr(mixed, name).min(0)
+        assert (diff != 0).mean() > 0.99
+        assert np.all(diff.std(0) <= 0.2 * span + 1e-6)  # std at most 20% of the span
+
+
+def test_hopper_smoke_is_in_the_manifest_and_verifies(hopper_smoke, monkeypatch):
+    base, _ = hopper_smoke
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(base / "minari"))
+    rows = manifest.verify()
+    assert {r["id"] for r in rows} == {dataset_id("hopper", "smoke", v) for v in VARIANTS}
+    assert all(r["status"] == "ok" for r in rows)
+
+
+def test_rerun_is_idempotent_and_a_killed_run_resumes_to_the_same_bytes(hopper_smoke, tmp_path):
+    """A second generation, killed during collection and rerun, matches the first one."""
+    base, _ = hopper_smoke
+    expected = generated_shas(base / "minari", "hopper")
+    root, work = tmp_path / "minari", tmp_path / "work"
+    env = {**os.environ, "MINARI_DATASETS_PATH": str(root)}
+    proc = subprocess.Popen(generate_cmd("hopper", work), env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    marker = work / "smoke" / "hopper" / "collect" / "behaviour-0.json"
+    deadline = time.monotonic() + 300
+    while not marker.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert marker.exists(), "the run never reached the collect stage"
+    out = run_cli(generate_cmd("hopper", work), root)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert generated_shas(root, "hopper") == expected
+    # a third run finds everything done and changes nothing
+    mtime = (root / "datasets.json").stat().st_mtime_ns
+    again = run_cli(generate_cmd("hopper", work), root)
+    assert again.returncode == 0 and (root / "datasets.json").stat().st_mtime_ns == mtime
+
+
+def test_zoo_round_trip_and_tampered_policies(hopper_smoke, tmp_path):
+    base, _ = hopper_smoke
+    zoo = tmp_path / "zoo"
+    out = run_cli(generate_cmd("hopper", base / "work", "--stage", "select", "--export-zoo",
+                               str(zoo)), base / "minari")
+    assert out.returncode == 0, out.stderr[-2000:]
+    doc = json.loads((zoo / "manifest.json").read_text())
+    assert [p["label"] for p in doc["policies"]] == list(range(6))
+    assert all(p["sha256"] == file_sha256(zoo / (p["path"] + ".pt")) for p in doc["policies"])
+    # collecting from the zoo reproduces the datasets without training
+    root = tmp_path / "minari"
+    out = run_cli(generate_cmd("hopper", tmp_path / "work", "--from-zoo", str(zoo)), root)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert generated_shas(root, "hopper") == generated_shas(base / "minari", "hopper")
+    # a tampered policy is refused with a one-line error and the datasets stay as they were
+    weights = zoo / (doc["policies"][3]["path"] + ".pt")
+    weights.write_bytes(weights.read_bytes() + b"\0")
+    before = generated_shas(root, "hopper")
+    out = run_cli(generate_cmd("hopper", tmp_path / "work2", "--from-zoo", str(zoo)), root)
+    assert out.returncode == 2
+    assert "sha256 mismatch" in out.stderr and "Traceback" not in out.stderr
+    weights.unlink()
+    out = run_cli(generate_cmd("hopper", tmp_path / "work2", "--from-zoo", str(zoo)), root)
+    assert out.returncode == 2 and "policy file missing" in out.stderr
+    assert generated_shas(root, "hopper") == before
+
+
+def test_killed_training_resumes_from_its_last_checkpoint(tmp_path):
+    directory = tmp_path / "seed-0"
+    code = ("from mbbench.datasets.train import TrainJob, train_seed; "
+            f"train_seed(TrainJob('hopper', 'smoke', 0, {str(directory)!r}))")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while proc.poll() is None and time.monotonic() < deadline:
+        record = read_progress(directory) if (directory / "progress.json").exists() else None
+        if record and len(record["checkpoints"]) >= 2:
+            break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    before = read_progress(directory)
+    assert before is not None and not before["done"], "training finished before the kill"
+    kept = {c["step"]: c["sha256"] for c in before["checkpoints"]}
+    after = train_seed(TrainJob("hopper", "smoke", 0, str(directory)))
+    assert after["done"] and after["resumed_at"] and after["resumed_at"][0] >= max(kept)
+    steps = [c["step"] for c in after["checkpoints"]]
+    assert steps == sorted(set(steps)) and steps[0] == 0 and steps[-1] >= 4_096
+    for c in after["checkpoints"]:
+        if c["step"] in kept:
+            assert c["sha256"] == kept[c["step"]]
+        assert file_sha256(directory / (c["weights"] + ".pt")) == c["sha256"]
+
+
+def test_door_smoke_end_to_end(tmp_path, monkeypatch):
+    """One Adroit task through every stage (200-step episodes, 28-d actions)."""
+    root = tmp_path / "minari"
+    out = run_cli(generate_cmd("door", tmp_path / "work"), root)
+    assert out.returncode == 0, out.stderr[-2000:]
+    data = load(root, "door", "mixed", monkeypatch)
+    assert data.n_behaviours == 6 and data.act_dim == 28 and data.obs_dim == 39
+    assert (data.episode_lengths == 200).all()
+    assert "gymnasium-robotics" in data.metadata["versions"]
+    assert "sign error" in data.metadata["env_notes"]
+
+
+def test_generate_without_trained_seeds_for_select_is_a_clean_error(tmp_path):
+    out = run_cli(generate_cmd("hopper", tmp_path / "work", "--stage", "select"),
+                  tmp_path / "minari")
+    assert out.returncode == 2 and "has not finished training" in out.stderr
+    assert "Traceback" not in out.stderr

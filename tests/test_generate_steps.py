@@ -1,0 +1,169 @@
+"""The generation stages on their own: rollouts, tier selection, zoo and manifest checks."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from mbbench import storage
+from mbbench.datasets import manifest
+from mbbench.datasets.pipeline import Generation, generate, generation_tasks
+from mbbench.datasets.rollout import run_episodes
+from mbbench.datasets.select import SLOTS, Checkpoint, format_selection, select_policies
+from mbbench.datasets.zoo import selection_from_zoo
+from mbbench.errors import MbbenchError
+from mbbench.tasks import TASKS, Task, get_task
+
+HOPPER = get_task("hopper")
+
+
+def linear_policy(seed=0):
+    weights = np.random.default_rng(seed).normal(size=(11, 3)) * 0.3
+    return lambda obs: np.tanh(np.asarray(obs) @ weights)
+
+
+def test_rollouts_keep_whole_episodes_in_seed_order_until_the_budget():
+    out = run_episodes(HOPPER, linear_policy(), first_seed=7, sigma=0.2, n_envs=4,
+                       budget_transitions=600)
+    data = out.data
+    lengths = data.episode_lengths
+    assert data.n_transitions >= 600 > data.n_transitions - lengths[-1]
+    np.testing.assert_array_equal(out.episode_seeds, 7 + np.arange(data.n_episodes))
+    # every episode ends with a termination or a truncation, and only there
+    ends = data.terminations | data.truncations
+    assert ends[data.episode_starts[1:] - 1].all() and ends.sum() == data.n_episodes
+    # consecutive states inside episodes, actions inside the box
+    inner = np.ones(data.n_transitions, bool)
+    inner[data.episode_starts[1:] - 1] = False
+    np.testing.assert_array_equal(data.next_observations[inner],
+                                  data.observations[np.flatnonzero(inner) + 1])
+    assert data.actions.min() >= -1 and data.actions.max() <= 1
+
+
+def test_an_episode_depends_only_on_its_seed():
+    """Same seeds with another number of envs and a later start give the same episodes."""
+    policy = linear_policy(1)
+    a = run_episodes(HOPPER, policy, first_seed=3, sigma=0.2, n_envs=4, n_episodes=6)
+    b = run_episodes(HOPPER, policy, first_seed=3, sigma=0.2, n_envs=2, n_episodes=6)
+    c = run_episodes(HOPPER, policy, first_seed=4, sigma=0.2, n_envs=3, n_episodes=5)
+    assert a.data.sha256() == b.data.sha256()
+    np.testing.assert_array_equal(a.data.observations[a.data.episode_starts[1]:],
+                                  c.data.observations)
+    noiseless = run_episodes(HOPPER, policy, first_seed=3, sigma=0.0, n_envs=2, n_episodes=6)
+    assert noiseless.data.sha256() != a.data.sha256()
+
+
+def test_rollout_needs_exactly_one_budget():
+    with pytest.raises(MbbenchError, match="exactly one"):
+        run_episodes(HOPPER, linear_policy(), first_seed=0, sigma=0.1, n_envs=2)
+    with pytest.raises(MbbenchError, match=">= 1"):
+        run_episodes(HOPPER, linear_policy(), first_seed=0, sigma=0.1, n_envs=2, n_episodes=0)
+
+
+def learning_curves(finals=(1000, 980, 700, 690, 400, 380), steps=10, seed=0):
+    """Checkpoints of six seeds whose returns rise linearly from 0 to their final return."""
+    rng = np.random.default_rng(seed)
+    return [Checkpoint(s, k * 100, final * k / steps + rng.normal(0, 1), 5.0, f"w{s}-{k}",
+                       f"sha{s}-{k}")
+            for s, final in enumerate(finals) for k in range(steps + 1)]
+
+
+def test_selection_meets_the_tier_bands_on_learning_curves():
+    # seeds are shuffled so that the best ones are not simply the first
+    checkpoints = learning_curves(finals=(700, 1000, 380, 690, 980, 400))
+    selection = select_policies(checkpoints, "hopper", "PPO", floor=0.0)
+    policies = selection["policies"]
+    assert [p["tier"] for p in policies] == list(SLOTS)
+    assert len({p["seed"] for p in policies}) == 6
+    assert {p["seed"] for p in policies[:2]} == {1, 4}  # the experts: the best two seeds
+    for p in policies:
+        low, high = {"expert": (0.85, 1.01), "intermediate": (0.55, 0.70),
+                     "weak": (0.25, 0.40)}[p["tier"]]
+        assert low <= p["fraction"] <= high, p
+    assert selection["tiers_met"] and selection["tiers_separated"]
+    table = format_selection(selection)
+    assert table.count("\n") == 7 and "tiers met, separated" in table
+
+
+def test_selection_reports_unmet_tiers_instead_of_failing():
+    flat = [Checkpoint(s, k, 10.0 + s * 0.01, 1.0, "w", "sha") for s in range(6) for k in (0, 1)]
+    selection = select_policies(flat, "door", "PPO")
+    assert not selection["tiers_met"]
+    assert "NOT met" in format_selection(selection)
+
+
+def test_selection_needs_six_seeds():
+    with pytest.raises(MbbenchError, match="needs 6 trained seeds, found 5"):
+        select_policies(learning_curves()[:55], "hopper", "PPO")
+
+
+def test_generation_rejects_bad_tasks_presets_and_stages(tmp_path):
+    with pytest.raises(MbbenchError, match="unknown task 'hoper'"):
+        generation_tasks("hoper")
+    with pytest.raises(MbbenchError, match="built on the fly"):
+        generation_tasks("toy")
+    assert "toy" not in generation_tasks("all") and len(generation_tasks("all")) == 8
+    with pytest.raises(MbbenchError, match="unknown preset 'big'"):
+        Generation(["hopper"], "big", workdir=tmp_path)
+    with pytest.raises(MbbenchError, match="unknown stage 'cook'"):
+        Generation(["hopper"], "smoke", stage="cook", workdir=tmp_path)
+
+
+def test_an_env_that_fails_to_build_stops_before_any_work(tmp_path, monkeypatch, datasets_root):
+    monkeypatch.setitem(TASKS, "broken", Task("broken", "NoSuchEnv-v9", "locomotion", None,
+                                              None, "test", HOPPER.recipes))
+    storage.save_dataset(_tiny_dataset(), "mbbench/hopper/smoke-mixed-v0")
+    before = storage.load_dataset("mbbench/hopper/smoke-mixed-v0").sha256()
+    with pytest.raises(MbbenchError, match="cannot build the environment 'NoSuchEnv-v9' of "
+                                           "task 'broken'"):
+        generate(Generation(["broken"], "smoke", workdir=tmp_path, progress=False))
+    assert not (tmp_path / "smoke" / "broken").exists()
+    assert storage.load_dataset("mbbench/hopper/smoke-mixed-v0").sha256() == before
+
+
+def test_stages_out_of_order_say_what_to_run_first(tmp_path):
+    gen = Generation(["hopper"], "smoke", stage="select", workdir=tmp_path, progress=False)
+    with pytest.raises(MbbenchError, match="seed 0 has not finished training.*--stage train"):
+        generate(gen, report=lambda _: None)
+    gen = Generation(["hopper"], "smoke", stage="collect", workdir=tmp_path, progress=False)
+    with pytest.raises(MbbenchError, match="no selection.*--stage select"):
+        generate(gen, report=lambda _: None)
+
+
+def _tiny_dataset():
+    from mbbench.data import Trajectories
+    from tests.conftest import make_arrays
+
+    arrays = make_arrays(lengths=(3, 4), obs_dim=11, act_dim=3)
+    arrays["next_observations"] = np.roll(arrays["observations"], -1, axis=0)  # consecutive
+    return Trajectories(**arrays)
+
+
+def test_zoo_errors_name_the_missing_or_tampered_file(tmp_path):
+    with pytest.raises(MbbenchError, match="zoo manifest missing"):
+        selection_from_zoo(tmp_path, "hopper", "smoke")
+    (tmp_path / "manifest.json").write_text(json.dumps({"format": "other"}))
+    with pytest.raises(MbbenchError, match="not an mbbench zoo manifest"):
+        selection_from_zoo(tmp_path, "hopper", "smoke")
+    (tmp_path / "manifest.json").write_text("{broken")
+    with pytest.raises(MbbenchError, match="not valid JSON"):
+        selection_from_zoo(tmp_path, "hopper", "smoke")
+
+
+def test_manifest_verify_reports_ok_mismatch_missing_and_unreadable(datasets_root):
+    data = _tiny_dataset()
+    for name in ("ok", "changed", "corrupt"):
+        storage.save_dataset(data, f"user/t/{name}-v0")
+    entries = {f"user/t/{name}-v0": {"sha256": data.sha256()}
+               for name in ("ok", "changed", "corrupt", "absent")}
+    entries["user/t/changed-v0"] = {"sha256": "0" * 64}
+    manifest.update_manifest(entries)
+    for h5 in (datasets_root / "user/t/corrupt-v0/data").glob("*.hdf5"):
+        h5.write_bytes(b"not hdf5")
+    rows = {r["id"]: r["status"] for r in manifest.verify()}
+    assert rows == {"user/t/ok-v0": "ok", "user/t/changed-v0": "mismatch",
+                    "user/t/corrupt-v0": "unreadable", "user/t/absent-v0": "missing"}
+    with pytest.raises(MbbenchError, match="not in the manifest: user/t/nope-v0"):
+        manifest.verify(ids=["user/t/nope-v0"])
