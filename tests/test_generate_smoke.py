@@ -114,9 +114,11 @@ def test_rerun_is_idempotent_and_a_killed_run_resumes_to_the_same_bytes(hopper_s
 def test_zoo_round_trip_and_tampered_policies(hopper_smoke, tmp_path):
     base, _ = hopper_smoke
     zoo = tmp_path / "zoo"
-    out = run_cli(generate_cmd("hopper", base / "work", "--stage", "select", "--export-zoo",
-                               str(zoo)), base / "minari")
+    out = run_cli(generate_cmd("hopper", base / "work", "--export-zoo", str(zoo)),
+                  base / "minari")  # every stage is done: selects again, exports, skips the rest
     assert out.returncode == 0, out.stderr[-2000:]
+    assert manifest.read_manifest(zoo / "datasets.json") == manifest.read_manifest(
+        base / "minari" / "datasets.json")
     doc = json.loads((zoo / "manifest.json").read_text())
     assert [p["label"] for p in doc["policies"]] == list(range(6))
     assert all(p["sha256"] == file_sha256(zoo / (p["path"] + ".pt")) for p in doc["policies"])

@@ -10,7 +10,9 @@ Work files live under ``<workdir>/<preset>/<task>/`` (default workdir ``runs/gen
 
 Every stage skips what is finished and resumes what is half done, so rerunning the same
 command after an interruption completes the work. ``--from-zoo`` replaces train + select by the
-published policies. Seeds and tasks fan out through the project's joblib runner.
+published policies; ``--export-zoo`` copies the selected policies into a zoo and, once mixed,
+the datasets' hashes into the zoo's ``datasets.json``. Seeds and tasks fan out through the
+project's joblib runner.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from pathlib import Path
 
 from mbbench.atomic import write_json_atomic
 from mbbench.benchmark.runner import run_parallel
+from mbbench.datasets import manifest
 from mbbench.datasets.collect import CollectJob, collect_behaviour, is_collected, record_path
 from mbbench.datasets.envs import make_env
 from mbbench.datasets.mix import mix_task
@@ -108,6 +111,11 @@ def generate(gen: Generation, report=print) -> dict[str, dict[str, str]]:
             outputs[task] = _mix(gen, task)
             for dataset, sha in outputs[task].items():
                 report(f"{dataset}  sha256 {sha}")
+            if gen.export_zoo is not None:
+                entries = manifest.read_manifest()
+                path = manifest.update_manifest({i: entries[i] for i in outputs[task]},
+                                                gen.export_zoo / manifest.FILENAME)
+                report(f"{task}: dataset hashes added to {path}")
     return outputs
 
 
