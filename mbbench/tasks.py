@@ -81,16 +81,28 @@ SMOKE_PPO = (("n_steps", 256), ("batch_size", 64), ("n_epochs", 4))
 
 
 def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
-             normalise: bool = False) -> dict[str, Recipe]:
+             normalise: bool = False, eval_episodes: int = 5) -> dict[str, Recipe]:
     """The three presets of a task: smoke (tests), standard (the board), paper (Table 7)."""
     return {
         "smoke": Recipe("PPO", 4_096, 6, 1_024, 2, 2_000, 0.2, hyperparameters=SMOKE_PPO,
                         collect_envs=4),
-        "standard": Recipe("PPO", standard_steps, 6, standard_steps // 20, 5, 100_000, 0.2,
+        "standard": Recipe("PPO", standard_steps, 6, standard_steps // 20, eval_episodes,
+                           100_000, 0.2,
                            hyperparameters=STANDARD_PPO, normalise=normalise),
         "paper": Recipe(paper_algorithm, 1_000_000, 6, 50_000, 10, 500_000, paper_sigma,
                         n_envs=1),
     }
+
+
+#: Adroit returns vary wildly between goals (Pen: +-2,000 over 5 episodes of one policy), so
+#: hand tasks evaluate on more (cheap, 200-step) episodes.
+HAND_EVAL_EPISODES = 25
+
+def _hand_recipes(paper_algorithm: str) -> dict[str, Recipe]:
+    """Adroit: observations and rewards normalised, 1M PPO steps (see the issue notes: no
+    recipe has yet separated three tiers there)."""
+    return _recipes(paper_algorithm, 0.2, 1_000_000, normalise=True,
+                    eval_episodes=HAND_EVAL_EPISODES)
 
 
 _ADROIT_NOTE = (
@@ -113,11 +125,11 @@ TASKS: dict[str, Task] = {
              "D4RL has no humanoid references; normalised scores are not reported",
              _recipes("SAC", 0.2, 300_000)),
         Task("hammer", "AdroitHandHammer-v1", "hand", -274.856578, 12794.134825156867,
-             D4RL_SOURCE, _recipes("SAC", 0.2, 1_000_000, normalise=True), _ADROIT_NOTE),
+             D4RL_SOURCE, _hand_recipes("SAC"), _ADROIT_NOTE),
         Task("door", "AdroitHandDoor-v1", "hand", -56.512833, 2880.5693087298737,
-             D4RL_SOURCE, _recipes("TD3", 0.2, 1_000_000, normalise=True), _ADROIT_NOTE),
+             D4RL_SOURCE, _hand_recipes("TD3"), _ADROIT_NOTE),
         Task("pen", "AdroitHandPen-v1", "hand", 96.262799, 3076.8331017826877,
-             D4RL_SOURCE, _recipes("SAC", 0.2, 1_000_000, normalise=True)),
+             D4RL_SOURCE, _hand_recipes("SAC")),
         Task("toy", "mbbench/PointMass-v0", "toy", None, None,
              "synthetic task (mbbench.datasets.toy); no reference returns"),
     ]

@@ -167,3 +167,26 @@ def test_manifest_verify_reports_ok_mismatch_missing_and_unreadable(datasets_roo
                     "user/t/corrupt-v0": "unreadable", "user/t/absent-v0": "missing"}
     with pytest.raises(MbbenchError, match="not in the manifest: user/t/nope-v0"):
         manifest.verify(ids=["user/t/nope-v0"])
+
+
+@pytest.mark.parametrize("algorithm", ["SAC", "TD3"])
+def test_the_paper_preset_algorithms_train_checkpoint_and_export(algorithm, tmp_path,
+                                                                  monkeypatch):
+    """The off-policy path (replay buffer in the resume files, tanh-scaled actors), tiny budget."""
+    import dataclasses
+
+    from mbbench.datasets.policy_io import load_policy
+    from mbbench.datasets.train import TrainJob, train_seed
+
+    recipe = dataclasses.replace(HOPPER.recipe("paper"), algorithm=algorithm, train_steps=200,
+                                 checkpoint_every=100, eval_episodes=1,
+                                 hyperparameters=(("learning_starts", 100),))
+    monkeypatch.setitem(TASKS, "hopper", dataclasses.replace(
+        HOPPER, recipes={**HOPPER.recipes, "paper": recipe}))
+    record = train_seed(TrainJob("hopper", "paper", 0, str(tmp_path)))
+    assert record["done"] and record["algorithm"] == algorithm
+    assert [c["step"] for c in record["checkpoints"]][0] == 0
+    assert record["checkpoints"][-1]["step"] >= 200 and len(record["checkpoints"]) >= 3
+    assert (tmp_path / "resume" / "replay.pkl").is_file()
+    policy = load_policy(tmp_path / record["checkpoints"][-1]["weights"])
+    assert policy.config["output"] == "scale" and policy.config["algorithm"] == algorithm
