@@ -54,14 +54,23 @@ def write_json_atomic(target: str | os.PathLike, obj: Any) -> None:
     write_text_atomic(target, json.dumps(obj, indent=2, sort_keys=True) + "\n")
 
 
-def read_json(path: str | os.PathLike, hint: str = "") -> Any:
-    """Parse a JSON file we wrote, turning a corrupt one into a clear :class:`MbbenchError`."""
+def read_json(path: str | os.PathLike, hint: str = "", expect_format: str | None = None,
+              kind: str = "") -> Any:
+    """Parse a JSON file we wrote, turning a corrupt one into a clear :class:`MbbenchError`.
+
+    With ``expect_format`` the file must be an object whose ``format`` field has that value
+    (``kind`` names the file in the error).
+    """
     from mbbench.errors import MbbenchError
 
     try:
-        return json.loads(Path(path).read_text())
+        doc = json.loads(Path(path).read_text())
     except json.JSONDecodeError as exc:
         raise MbbenchError(f"{path}: not valid JSON ({exc}){hint}") from None
+    if expect_format is not None and (not isinstance(doc, dict)
+                                      or doc.get("format") != expect_format):
+        raise MbbenchError(f"{path}: not an mbbench {kind} (format {expect_format})")
+    return doc
 
 
 def replace_directory(staged: Path, target: Path) -> None:

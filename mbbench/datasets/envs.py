@@ -47,7 +47,6 @@ def make_env(task: Task) -> gym.Env:
 
 def make_vector_env(task: Task, n_envs: int) -> SyncVectorEnv:
     """``n_envs`` copies stepped in lockstep; episodes are reset by the caller, with its seeds."""
-    make_env(task).close()  # fail fast, with the clear message, before building n copies
     return SyncVectorEnv(
         [lambda: make_env(task) for _ in range(n_envs)],
         copy=False,

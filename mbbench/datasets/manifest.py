@@ -27,10 +27,7 @@ def read_manifest(path: str | Path | None = None) -> dict[str, Any]:
     path = Path(path) if path is not None else default_path()
     if not path.is_file():
         return {}
-    doc = read_json(path)
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise MbbenchError(f"{path}: not an mbbench datasets manifest (format {FORMAT})")
-    return dict(doc["datasets"])
+    return dict(read_json(path, expect_format=FORMAT, kind="datasets manifest")["datasets"])
 
 
 def update_manifest(entries: dict[str, dict[str, Any]], path: str | Path | None = None) -> Path:

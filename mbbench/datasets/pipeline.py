@@ -156,8 +156,7 @@ def _read_selection(gen: Generation, task: str) -> dict:
     return json.loads(path.read_text())
 
 
-def _collect_jobs(gen: Generation, task: str) -> list[CollectJob]:
-    selection = _read_selection(gen, task)
+def _collect_jobs(gen: Generation, task: str, selection: dict) -> list[CollectJob]:
     return [CollectJob(task, gen.preset, p["label"], p["weights"], p["sha256"],
                        str(gen.folder(task) / "collect" / f"behaviour-{p['label']}.npz"),
                        progress=gen.progress and gen.workers == 1)
@@ -165,19 +164,21 @@ def _collect_jobs(gen: Generation, task: str) -> list[CollectJob]:
 
 
 def _collect(gen: Generation) -> None:
-    jobs = [job for task in gen.tasks for job in _collect_jobs(gen, task)]
+    jobs = [job for task in gen.tasks
+            for job in _collect_jobs(gen, task, _read_selection(gen, task))]
     for _ in run_parallel(collect_behaviour, jobs, workers=gen.workers, backend=gen.backend,
                           progress=gen.progress, desc="collect behaviours"):
         pass
 
 
 def _mix(gen: Generation, task: str) -> dict[str, str]:
-    jobs = _collect_jobs(gen, task)
+    selection = _read_selection(gen, task)
+    jobs = _collect_jobs(gen, task, selection)
     records = []
     for job in jobs:
         if not is_collected(job):
             raise MbbenchError(f"{task}: behaviour {job.label} not collected for the current "
                                f"selection ({job.out}); run `--stage collect` first")
         records.append(json.loads(record_path(job.out).read_text()))
-    return mix_task(task, gen.preset, _read_selection(gen, task), records,
+    return mix_task(task, gen.preset, selection, records,
                     [Path(j.out) for j in jobs], gen.folder(task) / "mix.json")

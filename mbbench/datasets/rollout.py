@@ -103,6 +103,7 @@ def _run(envs, policy: Policy, first_seed: int, sigma: float, budget: int | None
     obs, _ = envs.reset(seed=[int(s) for s in seeds])
     recorder = _Recorder()
     kept, kept_total = first_seed, 0  # the finished prefix in seed order: [first_seed, kept)
+    target = budget if budget is not None else n_episodes
     step = 0
     while True:
         action = np.clip(policy(obs) + noise[np.arange(n_envs), np.minimum(t, horizon - 1)],
@@ -117,7 +118,6 @@ def _run(envs, policy: Policy, first_seed: int, sigma: float, budget: int | None
         done = np.flatnonzero(terminated | truncated)
         for i in done:
             recorder.finished[int(seeds[i])] = (int(i), int(started_at[i]), int(t[i]))
-        target = budget if budget is not None else n_episodes
         while kept in recorder.finished:
             counted = recorder.finished[kept][2] if budget is not None else 1
             kept_total += counted

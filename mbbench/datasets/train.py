@@ -113,7 +113,6 @@ def _build_or_resume(task: Task, recipe: Recipe, seed: int, directory: Path):
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
 
-    make_env(task).close()  # a clear error now rather than inside SB3
     env = make_vec_env(lambda: make_env(task), n_envs=recipe.n_envs, seed=seed)
     resume = directory / "resume"
     algorithm = _algorithm(recipe.algorithm)
@@ -153,9 +152,10 @@ class _Checkpointer(BaseCallback):
 
     def checkpoint(self, final: bool = False) -> None:
         step = int(self.model.num_timesteps)
-        if any(c["step"] == step for c in self.record["checkpoints"]) and not final:
+        evaluated = any(c["step"] == step for c in self.record["checkpoints"])
+        if evaluated and not final:
             return
-        if not any(c["step"] == step for c in self.record["checkpoints"]):
+        if not evaluated:
             self._evaluate(step)
         self._save_resume()
         self.record["done"] = final

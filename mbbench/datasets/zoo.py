@@ -32,10 +32,7 @@ def read_zoo(directory: str | Path) -> dict[str, Any]:
     path = Path(directory) / MANIFEST
     if not path.is_file():
         raise MbbenchError(f"{path}: zoo manifest missing")
-    doc = read_json(path)
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise MbbenchError(f"{path}: not an mbbench zoo manifest (format {FORMAT})")
-    return doc
+    return read_json(path, expect_format=FORMAT, kind="zoo manifest")
 
 
 def export_to_zoo(selection: dict, task: str, preset: str, algorithm: str,
