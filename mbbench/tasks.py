@@ -118,7 +118,7 @@ TASKS: dict[str, Task] = {
         Task("hopper", "Hopper-v5", "locomotion", -20.272305, 3234.3, D4RL_SOURCE,
              _recipes("TD3", 0.2, 300_000)),
         Task("walker2d", "Walker2d-v5", "locomotion", 1.629008, 4592.3, D4RL_SOURCE,
-             _recipes("SAC", 0.15, 300_000)),
+             _recipes("SAC", 0.15, 300_000, normalise=True)),
         Task("ant", "Ant-v5", "locomotion", -325.6, 3879.7, D4RL_SOURCE,
              _recipes("SAC", 0.2, 300_000)),
         Task("humanoid", "Humanoid-v5", "locomotion", None, None,

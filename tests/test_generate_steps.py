@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import pickle
 
 import numpy as np
 import pytest
@@ -190,3 +191,49 @@ def test_the_paper_preset_algorithms_train_checkpoint_and_export(algorithm, tmp_
     assert (tmp_path / "resume" / "replay.pkl").is_file()
     policy = load_policy(tmp_path / record["checkpoints"][-1]["weights"])
     assert policy.config["output"] == "scale" and policy.config["algorithm"] == algorithm
+
+
+def test_normalised_training_resumes_with_its_observation_statistics(tmp_path, monkeypatch):
+    """VecNormalize recipes (Walker2d, Adroit): the running statistics are saved with the resume
+    files and carried on after an interruption, and every checkpoint's policy holds the
+    statistics of its own step."""
+    import dataclasses
+
+    import torch
+
+    from mbbench.datasets import train
+    from mbbench.datasets.train import TrainJob, train_seed
+
+    recipe = dataclasses.replace(HOPPER.recipe("smoke"), eval_episodes=1, normalise=True)
+    monkeypatch.setitem(TASKS, "hopper", dataclasses.replace(
+        HOPPER, recipes={**HOPPER.recipes, "smoke": recipe}))
+    evaluate, calls = train.evaluate_policy, []
+
+    def interrupted_at_the_third_checkpoint(*args):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return evaluate(*args)
+
+    monkeypatch.setattr(train, "evaluate_policy", interrupted_at_the_third_checkpoint)
+    with pytest.raises(KeyboardInterrupt):
+        train_seed(TrainJob("hopper", "smoke", 0, str(tmp_path)))
+    first = json.loads((tmp_path / "progress.json").read_text())
+    assert [c["step"] for c in first["checkpoints"]] == [0, 1024] and not first["done"]
+    assert (tmp_path / "resume" / "vecnormalize.pkl").is_file()
+
+    record = train_seed(TrainJob("hopper", "smoke", 0, str(tmp_path)))
+    assert record["done"] and record["resumed_at"] == [1024]
+    assert record["checkpoints"][:2] == first["checkpoints"]
+
+    for checkpoint in record["checkpoints"]:
+        config = json.loads((tmp_path / (checkpoint["weights"] + ".json")).read_text())
+        assert config["obs_normalisation"] is True
+    # the statistics went on from the saved ones: they count every step of both runs (a
+    # restart would count only the 3,072 steps after the interruption)
+    with open(tmp_path / "resume" / "vecnormalize.pkl", "rb") as handle:
+        statistics = pickle.load(handle)  # our own local resume file, written just above
+    assert statistics.obs_rms.count >= recipe.train_steps
+    exported = torch.load(tmp_path / (record["checkpoints"][-1]["weights"] + ".pt"),
+                          weights_only=True)
+    np.testing.assert_allclose(exported["obs_mean"].numpy(), statistics.obs_rms.mean)
