@@ -80,15 +80,22 @@ STANDARD_PPO = (("n_steps", 512), ("batch_size", 64))
 SMOKE_PPO = (("n_steps", 256), ("batch_size", 64), ("n_epochs", 4))
 
 
+#: Ant: with PPO's initial action std of 1 the ant flips over and learns to fall (returns 20-80
+#: by 100k steps, with or without VecNormalize); std 0.37 (log std -1) behind VecNormalize
+#: walks (one-seed trial: 1,420 at 100k, 1,891 at 300k steps).
+CAUTIOUS_PPO = (("policy_kwargs", {"log_std_init": -1.0}),)
+
+
 def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
-             normalise: bool = False, eval_episodes: int = 5) -> dict[str, Recipe]:
+             normalise: bool = False, eval_episodes: int = 5,
+             ppo_extra: tuple[tuple[str, Any], ...] = ()) -> dict[str, Recipe]:
     """The three presets of a task: smoke (tests), standard (the board), paper (Table 7)."""
     return {
         "smoke": Recipe("PPO", 4_096, 6, 1_024, 2, 2_000, 0.2, hyperparameters=SMOKE_PPO,
                         collect_envs=4),
         "standard": Recipe("PPO", standard_steps, 6, standard_steps // 20, eval_episodes,
                            100_000, 0.2,
-                           hyperparameters=STANDARD_PPO, normalise=normalise),
+                           hyperparameters=STANDARD_PPO + ppo_extra, normalise=normalise),
         "paper": Recipe(paper_algorithm, 1_000_000, 6, 50_000, 10, 500_000, paper_sigma,
                         n_envs=1),
     }
@@ -120,7 +127,8 @@ TASKS: dict[str, Task] = {
         Task("walker2d", "Walker2d-v5", "locomotion", 1.629008, 4592.3, D4RL_SOURCE,
              _recipes("SAC", 0.15, 300_000, normalise=True)),
         Task("ant", "Ant-v5", "locomotion", -325.6, 3879.7, D4RL_SOURCE,
-             _recipes("SAC", 0.2, 300_000)),
+             _recipes("SAC", 0.2, 300_000, normalise=True, eval_episodes=10,
+                      ppo_extra=CAUTIOUS_PPO)),
         Task("humanoid", "Humanoid-v5", "locomotion", None, None,
              "D4RL has no humanoid references; normalised scores are not reported",
              _recipes("SAC", 0.2, 300_000)),

@@ -95,6 +95,18 @@ def test_selection_reports_unmet_tiers_instead_of_failing():
     assert "NOT met" in format_selection(selection)
 
 
+def test_the_untrained_checkpoint_is_never_selected():
+    """Ant: the untrained network stands still and outscores trained policies that fall."""
+    curves = [c if c.step else Checkpoint(c.seed, 0, 625.0, 1.0, c.weights, c.sha256)
+              for c in learning_curves()]
+    selection = select_policies(curves, "ant", "PPO", floor=0.0)
+    assert all(p["step"] > 0 for p in selection["policies"])
+    assert selection["scale"]["best"] == pytest.approx(1000, abs=5)
+    only_untrained = [c for c in curves if c.seed != 3 or c.step == 0]
+    with pytest.raises(MbbenchError, match="seeds 3 have no trained checkpoint"):
+        select_policies(only_untrained, "ant", "PPO")
+
+
 def test_selection_needs_six_seeds():
     with pytest.raises(MbbenchError, match="needs 6 trained seeds, found 5"):
         select_policies(learning_curves()[:55], "hopper", "PPO")

@@ -8,7 +8,10 @@ checkpoint of any seed. Tier targets on that scale:
     intermediate  0.625   (55-70% of the expert return)  band 0.55-0.70
     weak          0.325   (25-40%)                       band 0.25-0.40
 
-Each seed's candidate for a tier is its checkpoint closest to the target; the six seeds are
+Each seed's candidate for a tier is its trained checkpoint (step > 0) closest to the target:
+the untrained step-0 network is kept for the scale but is never a behaviour policy, because on
+some tasks doing nothing scores well (an Ant that stands still collects ~1,000 of healthy
+reward, more than a trained gait that still falls). The six seeds are
 then assigned to the slots (expert, expert, intermediate, intermediate, weak, weak) by the
 assignment with the smallest total distance to the targets, found exhaustively (90 assignments
 for 6 seeds). The two policies of a tier are therefore close in return (the paper's "similar
@@ -72,7 +75,11 @@ def select_policies(checkpoints: Sequence[Checkpoint], task_name: str, algorithm
     best = float(means.max())
     span = best - low if best > low else 1.0
     fraction = {c: (c.return_mean - low) / span for c in checkpoints}
-    by_seed = {s: [c for c in checkpoints if c.seed == s] for s in seeds}
+    by_seed = {s: [c for c in checkpoints if c.seed == s and c.step > 0] for s in seeds}
+    untrained = [s for s, trained in by_seed.items() if not trained]
+    if untrained:
+        raise MbbenchError(f"{task_name}: seeds {', '.join(map(str, untrained))} have no trained "
+                           "checkpoint (step > 0) to select from")
     candidate = {
         (s, tier): min(by_seed[s], key=lambda c, t=target: (abs(fraction[c] - t), c.step))
         for s in seeds for tier, target in TIER_TARGETS.items()
