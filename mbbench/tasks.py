@@ -82,7 +82,8 @@ SMOKE_PPO = (("n_steps", 256), ("batch_size", 64), ("n_epochs", 4))
 
 #: Ant: with PPO's initial action std of 1 the ant flips over and learns to fall (returns 20-80
 #: by 100k steps, with or without VecNormalize); std 0.37 (log std -1) behind VecNormalize
-#: walks (one-seed trial: 1,420 at 100k, 1,891 at 300k steps).
+#: walks (one-seed trial: 1,420 at 100k, 1,891 at 300k steps). Humanoid, same recipe: 508 at
+#: 50k and 570-720 from 100k on, against ~460 after 300k with the defaults.
 CAUTIOUS_PPO = (("policy_kwargs", {"log_std_init": -1.0}),)
 
 
@@ -131,7 +132,8 @@ TASKS: dict[str, Task] = {
                       ppo_extra=CAUTIOUS_PPO)),
         Task("humanoid", "Humanoid-v5", "locomotion", None, None,
              "D4RL has no humanoid references; normalised scores are not reported",
-             _recipes("SAC", 0.2, 300_000)),
+             _recipes("SAC", 0.2, 300_000, normalise=True, eval_episodes=10,
+                      ppo_extra=CAUTIOUS_PPO)),
         Task("hammer", "AdroitHandHammer-v1", "hand", -274.856578, 12794.134825156867,
              D4RL_SOURCE, _hand_recipes("SAC"), _ADROIT_NOTE),
         Task("door", "AdroitHandDoor-v1", "hand", -56.512833, 2880.5693087298737,
