@@ -32,7 +32,7 @@ class Recipe:
 
     algorithm: str  # stable-baselines3 algorithm: "PPO", "SAC" or "TD3"
     train_steps: int  # environment steps of training per seed
-    n_seeds: int  # training seeds (the paper: 6, one behaviour policy per seed)
+    n_seeds: int  # training seeds (the paper: 6; more leave the selection spare candidates)
     checkpoint_every: int  # environment steps between evaluated checkpoints
     eval_episodes: int  # episodes per checkpoint evaluation of the deterministic policy
     transitions_per_policy: int  # collection budget per behaviour policy (whole episodes)
@@ -80,6 +80,9 @@ STANDARD_PPO = (("n_steps", 512), ("batch_size", 64))
 SMOKE_PPO = (("n_steps", 256), ("batch_size", 64), ("n_epochs", 4))
 
 
+#: Walker2d behind VecNormalize is bimodal over seeds: of six, two reached ~4,000 and four
+#: plateaued at 1,800-2,100, which left no seed for the intermediate band (0.55-0.70 of the
+#: best); it trains eight seeds and the selection keeps the six that fit the tiers best.
 #: Ant: with PPO's initial action std of 1 the ant flips over and learns to fall (returns 20-80
 #: by 100k steps, with or without VecNormalize); std 0.37 (log std -1) behind VecNormalize
 #: walks (one-seed trial: 1,420 at 100k, 1,891 at 300k steps). Humanoid, same recipe: 508 at
@@ -89,12 +92,14 @@ CAUTIOUS_PPO = (("policy_kwargs", {"log_std_init": -1.0}),)
 
 def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
              normalise: bool = False, eval_episodes: int = 5,
-             ppo_extra: tuple[tuple[str, Any], ...] = ()) -> dict[str, Recipe]:
+             ppo_extra: tuple[tuple[str, Any], ...] = (),
+             standard_seeds: int = 6) -> dict[str, Recipe]:
     """The three presets of a task: smoke (tests), standard (the board), paper (Table 7)."""
     return {
         "smoke": Recipe("PPO", 4_096, 6, 1_024, 2, 2_000, 0.2, hyperparameters=SMOKE_PPO,
                         collect_envs=4),
-        "standard": Recipe("PPO", standard_steps, 6, standard_steps // 20, eval_episodes,
+        "standard": Recipe("PPO", standard_steps, standard_seeds, standard_steps // 20,
+                           eval_episodes,
                            100_000, 0.2,
                            hyperparameters=STANDARD_PPO + ppo_extra, normalise=normalise),
         "paper": Recipe(paper_algorithm, 1_000_000, 6, 50_000, 10, 500_000, paper_sigma,
@@ -126,7 +131,7 @@ TASKS: dict[str, Task] = {
         Task("hopper", "Hopper-v5", "locomotion", -20.272305, 3234.3, D4RL_SOURCE,
              _recipes("TD3", 0.2, 300_000)),
         Task("walker2d", "Walker2d-v5", "locomotion", 1.629008, 4592.3, D4RL_SOURCE,
-             _recipes("SAC", 0.15, 300_000, normalise=True)),
+             _recipes("SAC", 0.15, 300_000, normalise=True, standard_seeds=8)),
         Task("ant", "Ant-v5", "locomotion", -325.6, 3879.7, D4RL_SOURCE,
              _recipes("SAC", 0.2, 300_000, normalise=True, eval_episodes=10,
                       ppo_extra=CAUTIOUS_PPO)),

@@ -107,6 +107,16 @@ def test_the_untrained_checkpoint_is_never_selected():
         select_policies(only_untrained, "ant", "PPO")
 
 
+def test_spare_seeds_let_the_selection_fill_every_band():
+    """Walker2d trains eight seeds: the six that fit the tiers are kept, the misfits left out."""
+    finals = (1000, 980, 450, 440, 430, 400, 700, 690)  # seeds 2-5 plateau below the band
+    six = select_policies(learning_curves(finals[:6]), "walker2d", "PPO", floor=0.0)
+    eight = select_policies(learning_curves(finals), "walker2d", "PPO", floor=0.0)
+    assert not six["tiers_met"] and eight["tiers_met"]
+    seeds = [p["seed"] for p in eight["policies"]]
+    assert len(set(seeds)) == 6 and sorted(seeds[2:4]) == [6, 7]  # the spares are intermediates
+
+
 def test_selection_needs_six_seeds():
     with pytest.raises(MbbenchError, match="needs 6 trained seeds, found 5"):
         select_policies(learning_curves()[:55], "hopper", "PPO")
