@@ -58,6 +58,7 @@ class Task:
     ref_source: str  # where the two reference numbers come from
     recipes: dict[str, Recipe] = field(default_factory=dict)
     notes: str = ""
+    tier_floor: str = "random"  # scale 0 of the tiers: "random" reference or "untrained" return
 
     def recipe(self, preset: str) -> Recipe:
         if preset not in self.recipes:
@@ -134,7 +135,7 @@ TASKS: dict[str, Task] = {
              _recipes("SAC", 0.15, 300_000, normalise=True, standard_seeds=8)),
         Task("ant", "Ant-v5", "locomotion", -325.6, 3879.7, D4RL_SOURCE,
              _recipes("SAC", 0.2, 300_000, normalise=True, eval_episodes=10,
-                      ppo_extra=CAUTIOUS_PPO)),
+                      ppo_extra=CAUTIOUS_PPO), tier_floor="untrained"),
         Task("humanoid", "Humanoid-v5", "locomotion", None, None,
              "D4RL has no humanoid references; normalised scores are not reported",
              _recipes("SAC", 0.2, 300_000, normalise=True, eval_episodes=10,

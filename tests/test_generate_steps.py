@@ -117,6 +117,30 @@ def test_spare_seeds_let_the_selection_fill_every_band():
     assert len(set(seeds)) == 6 and sorted(seeds[2:4]) == [6, 7]  # the spares are intermediates
 
 
+def test_tier_floor_is_the_reference_or_the_untrained_return():
+    """Ant grades walking from the untrained (standing) return; the others use the reference."""
+    import dataclasses
+
+    from mbbench.datasets.select import tier_floor
+
+    # Ant-like runs: every checkpoint stands or walks (990-1,700), none falls
+    standing = [Checkpoint(c.seed, c.step, 990.0 + c.seed + c.return_mean, 1.0, c.weights,
+                           c.sha256)
+                for c in learning_curves(finals=(710, 690, 500, 490, 300, 290))]
+    floor = tier_floor(get_task("ant"), standing)
+    assert floor[0] == pytest.approx(992.5, abs=2)
+    assert floor[1] == "untrained networks (mean step-0 return)"
+    assert tier_floor(HOPPER, standing) == (HOPPER.ref_random, "task reference (random policy)")
+    assert tier_floor(get_task("humanoid"), standing) == (None, "worst evaluated checkpoint")
+    on_reference = select_policies(standing, "ant", "PPO", floor=-325.6)
+    on_untrained = select_policies(standing, "ant", "PPO", *tier_floor(get_task("ant"), standing))
+    assert not on_reference["tiers_met"] and on_untrained["tiers_met"]
+    assert on_untrained["scale"]["floor_source"].startswith("untrained")
+    with pytest.raises(MbbenchError, match="no step-0 checkpoint"):
+        tier_floor(dataclasses.replace(HOPPER, tier_floor="untrained"),
+                   [c for c in standing if c.step])
+
+
 def test_selection_needs_six_seeds():
     with pytest.raises(MbbenchError, match="needs 6 trained seeds, found 5"):
         select_policies(learning_curves()[:55], "hopper", "PPO")

@@ -29,7 +29,7 @@ from mbbench.datasets import manifest
 from mbbench.datasets.collect import CollectJob, collect_behaviour, is_collected, record_path
 from mbbench.datasets.envs import make_env
 from mbbench.datasets.mix import mix_task
-from mbbench.datasets.select import Checkpoint, format_selection, select_policies
+from mbbench.datasets.select import Checkpoint, format_selection, select_policies, tier_floor
 from mbbench.datasets.train import TrainJob, read_progress, train_seed
 from mbbench.datasets.zoo import export_to_zoo, selection_from_zoo
 from mbbench.errors import MbbenchError
@@ -140,7 +140,8 @@ def _select(gen: Generation, task: str, report) -> dict:
         checkpoints += [Checkpoint(seed, c["step"], c["return_mean"], c["return_std"],
                                    str(directory / c["weights"]), c["sha256"])
                         for c in record["checkpoints"]]
-    selection = select_policies(checkpoints, task, recipe.algorithm, get_task(task).ref_random)
+    floor, floor_source = tier_floor(get_task(task), checkpoints)
+    selection = select_policies(checkpoints, task, recipe.algorithm, floor, floor_source)
     write_json_atomic(gen.folder(task) / "select.json", selection)
     normalised = get_task(task).normalised_score if get_task(task).ref_expert else None
     report(f"{task} ({gen.preset}): selected behaviour policies\n"

@@ -1,8 +1,8 @@
 """Stage 2, select: six behaviour policies from six distinct seeds, two per tier.
 
 Returns are placed on a task scale where 0 is the floor (the task's random-policy reference
-return, or the worst evaluated checkpoint where the task has none) and 1 is the best evaluated
-checkpoint of any seed. Tier targets on that scale:
+return, or the worst evaluated checkpoint where the task has none, or for Ant the untrained
+networks' return: see :func:`tier_floor`) and 1 is the best evaluated checkpoint of any seed. Tier targets on that scale:
 
     expert        1.0     (a seed's best checkpoint)     band >= 0.85
     intermediate  0.625   (55-70% of the expert return)  band 0.55-0.70
@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from mbbench.errors import MbbenchError
+from mbbench.tasks import Task
 
 SLOTS = ("expert", "expert", "intermediate", "intermediate", "weak", "weak")
 TIER_TARGETS = {"expert": 1.0, "intermediate": 0.625, "weak": 0.325}
@@ -63,9 +64,32 @@ class Chosen:
     policy_id: str
 
 
+def tier_floor(task: Task, checkpoints: Sequence[Checkpoint]) -> tuple[float | None, str]:
+    """Scale 0 for ``task`` and where it comes from.
+
+    Normally the random-policy reference return. Tasks with ``tier_floor == "untrained"`` use
+    the untrained networks' mean return instead: an Ant that stands still scores ~1,000 against
+    a random reference of -326, so on the reference scale "intermediate" would mean standing
+    still and no trained policy is weak enough to be "weak"; measured from the untrained return
+    the tiers grade how well the policies walk, as the paper's do.
+    """
+    if task.tier_floor == "untrained":
+        untrained = [c.return_mean for c in checkpoints if c.step == 0]
+        if not untrained:
+            raise MbbenchError(f"{task.name}: no step-0 checkpoint to set the tier floor from")
+        return float(np.mean(untrained)), "untrained networks (mean step-0 return)"
+    if task.ref_random is not None:
+        return task.ref_random, "task reference (random policy)"
+    return None, "worst evaluated checkpoint"
+
+
 def select_policies(checkpoints: Sequence[Checkpoint], task_name: str, algorithm: str,
-                    floor: float | None = None) -> dict:
-    """The selection record: the six chosen policies (label order = SLOTS) and the scale."""
+                    floor: float | None = None,
+                    floor_source: str = "task reference (random policy)") -> dict:
+    """The selection record: the six chosen policies (label order = SLOTS) and the scale.
+
+    ``floor`` is scale 0 (see :func:`tier_floor`); None means the worst evaluated checkpoint.
+    """
     seeds = sorted({c.seed for c in checkpoints})
     if len(seeds) < len(SLOTS):
         raise MbbenchError(f"{task_name}: selection needs {len(SLOTS)} trained seeds, found "
@@ -96,7 +120,7 @@ def select_policies(checkpoints: Sequence[Checkpoint], task_name: str, algorithm
                              f"{task_name}-{algorithm.lower()}-seed{c.seed}-step{c.step}"))
     return {
         "policies": [asdict(c) for c in chosen],
-        "scale": {"floor": low, "best": best, "floor_source": "task reference (random policy)"
+        "scale": {"floor": low, "best": best, "floor_source": floor_source
                   if floor is not None else "worst evaluated checkpoint"},
         "tier_targets": TIER_TARGETS,
         "tier_bands": {k: [v[0], None if np.isinf(v[1]) else v[1]] for k, v in TIER_BANDS.items()},
