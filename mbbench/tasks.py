@@ -119,6 +119,14 @@ def _hand_recipes(paper_algorithm: str) -> dict[str, Recipe]:
                     eval_episodes=HAND_EVAL_EPISODES)
 
 
+#: Pen, the one Adroit task where PPO learned here: VecNormalize, log std -1, and 100 evaluation
+#: episodes (on 25 the goal-to-goal spread of +-2,000 hid any trend). One-seed trial, mean of
+#: 100 episodes (standard error 100-300): 232 (step 0), 48, 370, 382, 674, 617, 1,462 (300k),
+#: 1,976 (400k), 1,665, 799 (600k). Not yet run at size.
+PEN_RECIPES = _recipes("SAC", 0.2, 400_000, normalise=True, eval_episodes=100,
+                       ppo_extra=CAUTIOUS_PPO)
+
+
 _ADROIT_NOTE = (
     "gymnasium-robotics AdroitHand*-v1: the dense reward of Door and Hammer has a sign error in "
     "its hand-to-object term (it rewards moving away); datasets record the env version used."
@@ -145,7 +153,7 @@ TASKS: dict[str, Task] = {
         Task("door", "AdroitHandDoor-v1", "hand", -56.512833, 2880.5693087298737,
              D4RL_SOURCE, _hand_recipes("TD3"), _ADROIT_NOTE),
         Task("pen", "AdroitHandPen-v1", "hand", 96.262799, 3076.8331017826877,
-             D4RL_SOURCE, _hand_recipes("SAC")),
+             D4RL_SOURCE, PEN_RECIPES),
         Task("toy", "mbbench/PointMass-v0", "toy", None, None,
              "synthetic task (mbbench.datasets.toy); no reference returns"),
     ]
