@@ -2,7 +2,8 @@
 
 Returns are placed on a task scale where 0 is the floor (the task's random-policy reference
 return, or the worst evaluated checkpoint where the task has none, or for Ant the untrained
-networks' return: see :func:`tier_floor`) and 1 is the best evaluated checkpoint of any seed. Tier targets on that scale:
+networks' return: see :func:`tier_floor`) and 1 is the best evaluated checkpoint of any seed.
+Tier targets on that scale:
 
     expert        1.0     (a seed's best checkpoint)     band >= 0.85
     intermediate  0.625   (55-70% of the expert return)  band 0.55-0.70
@@ -11,8 +12,7 @@ networks' return: see :func:`tier_floor`) and 1 is the best evaluated checkpoint
 Each seed's candidate for a tier is its trained checkpoint (step > 0) closest to the target:
 the untrained step-0 network is kept for the scale but is never a behaviour policy, because on
 some tasks doing nothing scores well (an Ant that stands still collects ~1,000 of healthy
-reward, more than a trained gait that still falls). The six seeds are
-then assigned to the slots (expert, expert, intermediate, intermediate, weak, weak) by the
+reward, more than a trained gait that still falls). The six seeds are then assigned to the slots (expert, expert, intermediate, intermediate, weak, weak) by the
 assignment with the smallest total distance to the targets, found exhaustively (90 assignments
 for 6 seeds). The two policies of a tier are therefore close in return (the paper's "similar
 behavioural patterns" difficulty) and the tiers are as far apart as the checkpoints allow.
