@@ -12,10 +12,11 @@ Tier targets on that scale:
 Each seed's candidate for a tier is its trained checkpoint (step > 0) closest to the target:
 the untrained step-0 network is kept for the scale but is never a behaviour policy, because on
 some tasks doing nothing scores well (an Ant that stands still collects ~1,000 of healthy
-reward, more than a trained gait that still falls). The six seeds are then assigned to the slots (expert, expert, intermediate, intermediate, weak, weak) by the
-assignment with the smallest total distance to the targets, found exhaustively (90 assignments
-for 6 seeds). The two policies of a tier are therefore close in return (the paper's "similar
-behavioural patterns" difficulty) and the tiers are as far apart as the checkpoints allow.
+reward, more than a trained gait that still falls). The six seeds are then assigned to the
+slots (expert, expert, intermediate, intermediate, weak, weak) by the assignment with the
+smallest total distance to the targets, found exhaustively (90 assignments for 6 seeds). The
+two policies of a tier are therefore close in return (the paper's "similar behavioural
+patterns" difficulty) and the tiers are as far apart as the checkpoints allow.
 ``tiers_met`` says whether every chosen policy fell inside its band; barely trained runs (the
 smoke preset) do not, and the selection says so rather than failing.
 """
