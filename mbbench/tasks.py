@@ -112,8 +112,7 @@ def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
 HAND_EVAL_EPISODES = 25
 
 def _hand_recipes(paper_algorithm: str) -> dict[str, Recipe]:
-    """Adroit: observations and rewards normalised, 1M PPO steps (see the issue notes: no
-    recipe has yet separated three tiers there)."""
+    """Hammer (not yet tried here): observations and rewards normalised, 1M PPO steps."""
     return _recipes(paper_algorithm, 0.2, 1_000_000, normalise=True,
                     eval_episodes=HAND_EVAL_EPISODES)
 
@@ -124,6 +123,15 @@ def _hand_recipes(paper_algorithm: str) -> dict[str, Recipe]:
 #: 1,976 (400k), 1,665, 799 (600k). Not yet run at size.
 PEN_RECIPES = _recipes("SAC", 0.2, 400_000, normalise=True, eval_episodes=100,
                        ppo_extra=CAUTIOUS_PPO)
+
+#: Door: PPO from scratch never opens the door. With the corrected (v2) reward it stays flat at
+#: -52 over 104k steps; on v1's reward (whose hand-to-object term has the wrong sign) PPO behind
+#: VecNormalize climbs from -44.6 (untrained) through -33.5 (51k) to -28 (150k, then flat) by
+#: moving the hand away from the handle. The standard preset ships that climb, with tiers
+#: measured from the untrained return: six behaviours that differ in how far they have learned
+#: to retreat, not in opening the door (see the zoo README). Door's return hardly varies between
+#: episodes (+-0.4 to +-1.8 over 25 in the trials), so 10 evaluation episodes are enough.
+DOOR_RECIPES = _recipes("TD3", 0.2, 160_000, normalise=True, eval_episodes=10)
 
 
 _ADROIT_NOTE = (
@@ -150,7 +158,7 @@ TASKS: dict[str, Task] = {
         Task("hammer", "AdroitHandHammer-v1", "hand", -274.856578, 12794.134825156867,
              D4RL_SOURCE, _hand_recipes("SAC"), _ADROIT_NOTE),
         Task("door", "AdroitHandDoor-v1", "hand", -56.512833, 2880.5693087298737,
-             D4RL_SOURCE, _hand_recipes("TD3"), _ADROIT_NOTE),
+             D4RL_SOURCE, DOOR_RECIPES, _ADROIT_NOTE, tier_floor="untrained"),
         Task("pen", "AdroitHandPen-v1", "hand", 96.262799, 3076.8331017826877,
              D4RL_SOURCE, PEN_RECIPES),
         Task("toy", "mbbench/PointMass-v0", "toy", None, None,
