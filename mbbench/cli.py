@@ -40,21 +40,26 @@ def _cmd_info(args: argparse.Namespace) -> None:
     meta = data.metadata
     fields = {"dataset": catalog.canonical_id(args.id)}
     fields.update({k: meta[k] for k in ("task", "env_id", "preset", "variant") if k in meta})
-    fields.update({k: v for k, v in summary.items() if k != "episodes_per_label"})
+    per_label = ("episodes_per_label", "mean_return_per_label")
+    fields.update({k: v for k, v in summary.items() if k not in per_label})
     fields["sha256"] = data.sha256() + ("  (verified)" if args.verify else "")
     width = max(map(len, fields))
     for key, value in fields.items():
         print(f"{key:<{width}}  {value}")
     policies = meta.get("policies", [])
     if summary["episodes_per_label"]:
+        # "evaluated": the deterministic policy's return when it was selected; "collected": the
+        # mean return of this dataset's episodes, which carry the exploration noise.
         print("behaviours:")
-        print(f"  {'label':>5}  {'episodes':>8}  {'policy':<16} {'tier':<13} mean_return")
+        print(f"  {'label':>5}  {'episodes':>8}  {'tier':<12}  {'evaluated':>9}  "
+              f"{'collected':>9}  policy")
         for label, count in summary["episodes_per_label"].items():
             policy = policies[label] if label < len(policies) else {}
-            ret = policy.get("mean_return")
-            print(f"  {label:>5}  {count:>8}  {str(policy.get('policy_id', '-')):<16} "
-                  f"{str(policy.get('tier', '-')):<13} "
-                  f"{'-' if ret is None else f'{ret:.1f}'}")
+            evaluated = policy.get("return_mean")
+            print(f"  {label:>5}  {count:>8}  {str(policy.get('tier', '-')):<12}  "
+                  f"{'-' if evaluated is None else f'{evaluated:.1f}':>9}  "
+                  f"{summary['mean_return_per_label'][label]:>9.1f}  "
+                  f"{policy.get('policy_id', '-')}")
     if args.json:
         print(json.dumps({**summary, "metadata": meta}, indent=2, default=str))
 

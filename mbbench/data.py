@@ -255,9 +255,12 @@ class Trajectories:
         return self.__dict__["_sha256"]
 
     def summary(self) -> dict[str, Any]:
-        """Sizes and label counts, for `mbbench info` and logs."""
-        known = self.labels[self.labels != UNKNOWN_LABEL]
-        values, counts = np.unique(known, return_counts=True)
+        """Sizes, label counts and each label's mean episode return, for `mbbench info`."""
+        is_known = self.labels != UNKNOWN_LABEL
+        values, inverse, counts = np.unique(self.labels[is_known], return_inverse=True,
+                                            return_counts=True)
+        returns = np.bincount(inverse, weights=self.episode_returns[is_known],
+                              minlength=values.size) / np.maximum(counts, 1)
         return {
             "episodes": self.n_episodes,
             "transitions": self.n_transitions,
@@ -267,6 +270,8 @@ class Trajectories:
             "episode_length_max": int(self.episode_lengths.max()),
             "labels_present": self.has_labels,
             "episodes_per_label": {int(v): int(c) for v, c in zip(values, counts, strict=True)},
+            "mean_return_per_label": {int(v): float(r)
+                                      for v, r in zip(values, returns, strict=True)},
         }
 
     # ------------------------------------------------------------------ helpers

@@ -18,6 +18,18 @@ def test_info_on_builtin_toy(capsys):
     assert "transitions" in out and "expert" in out
 
 
+def test_info_reports_each_labels_collected_return(capsys):
+    from mbbench import catalog
+
+    assert main(["info", "toy"]) == 0
+    rows = capsys.readouterr().out.split("behaviours:")[1].splitlines()[2:]
+    collected = {int(r.split()[0]): float(r.split()[4]) for r in rows if r.strip()}
+    toy = catalog.load_dataset("toy")
+    returns, labels = toy.episode_returns, toy.labels
+    assert collected == {k: round(float(returns[labels == k].mean()), 1)
+                         for k in np.unique(labels)}
+
+
 def test_import_export_datasets(tmp_path, capsys, small_toy):
     from mbbench import d4rl_io
 
