@@ -259,8 +259,7 @@ class Trajectories:
         is_known = self.labels != UNKNOWN_LABEL
         values, inverse, counts = np.unique(self.labels[is_known], return_inverse=True,
                                             return_counts=True)
-        returns = np.bincount(inverse, weights=self.episode_returns[is_known],
-                              minlength=values.size) / np.maximum(counts, 1)
+        returns = np.bincount(inverse, weights=self.episode_returns[is_known]) / counts
         return {
             "episodes": self.n_episodes,
             "transitions": self.n_transitions,

@@ -1,9 +1,9 @@
 """Stage 2, select: six behaviour policies from six distinct seeds, two per tier.
 
 Returns are placed on a task scale where 0 is the floor (the task's random-policy reference
-return, or the worst evaluated checkpoint where the task has none, or for Ant the untrained
-networks' return: see :func:`tier_floor`) and 1 is the best evaluated checkpoint of any seed.
-Tier targets on that scale:
+return, or the worst evaluated checkpoint where the task has none, or for Ant and Door the
+untrained networks' return: see :func:`tier_floor`) and 1 is the best evaluated checkpoint of
+any seed. Tier targets on that scale:
 
     expert        1.0     (a seed's best checkpoint)     band >= 0.85
     intermediate  0.625   (55-70% of the expert return)  band 0.55-0.70
@@ -33,6 +33,10 @@ from mbbench.errors import MbbenchError
 from mbbench.tasks import Task
 
 SLOTS = ("expert", "expert", "intermediate", "intermediate", "weak", "weak")
+#: Where scale 0 comes from, as recorded in the selection (see :func:`tier_floor`).
+FLOOR_REFERENCE = "task reference (random policy)"
+FLOOR_UNTRAINED = "untrained networks (mean step-0 return)"
+FLOOR_WORST = "worst evaluated checkpoint"
 TIER_TARGETS = {"expert": 1.0, "intermediate": 0.625, "weak": 0.325}
 TIER_BANDS = {"expert": (0.85, np.inf), "intermediate": (0.55, 0.70), "weak": (0.25, 0.40)}
 
@@ -78,15 +82,15 @@ def tier_floor(task: Task, checkpoints: Sequence[Checkpoint]) -> tuple[float | N
         untrained = [c.return_mean for c in checkpoints if c.step == 0]
         if not untrained:
             raise MbbenchError(f"{task.name}: no step-0 checkpoint to set the tier floor from")
-        return float(np.mean(untrained)), "untrained networks (mean step-0 return)"
+        return float(np.mean(untrained)), FLOOR_UNTRAINED
     if task.ref_random is not None:
-        return task.ref_random, "task reference (random policy)"
-    return None, "worst evaluated checkpoint"
+        return task.ref_random, FLOOR_REFERENCE
+    return None, FLOOR_WORST
 
 
 def select_policies(checkpoints: Sequence[Checkpoint], task_name: str, algorithm: str,
                     floor: float | None = None,
-                    floor_source: str = "task reference (random policy)") -> dict:
+                    floor_source: str = FLOOR_REFERENCE) -> dict:
     """The selection record: the six chosen policies (label order = SLOTS) and the scale.
 
     ``floor`` is scale 0 (see :func:`tier_floor`); None means the worst evaluated checkpoint.
@@ -121,8 +125,8 @@ def select_policies(checkpoints: Sequence[Checkpoint], task_name: str, algorithm
                              f"{task_name}-{algorithm.lower()}-seed{c.seed}-step{c.step}"))
     return {
         "policies": [asdict(c) for c in chosen],
-        "scale": {"floor": low, "best": best, "floor_source": floor_source
-                  if floor is not None else "worst evaluated checkpoint"},
+        "scale": {"floor": low, "best": best,
+                  "floor_source": floor_source if floor is not None else FLOOR_WORST},
         "tier_targets": TIER_TARGETS,
         "tier_bands": {k: [v[0], None if np.isinf(v[1]) else v[1]] for k, v in TIER_BANDS.items()},
         "tiers_met": all(TIER_BANDS[c.tier][0] <= c.fraction <= TIER_BANDS[c.tier][1]
