@@ -107,16 +107,6 @@ def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
     }
 
 
-#: Adroit returns vary wildly between goals (Pen: +-2,000 over 5 episodes of one policy), so
-#: hand tasks evaluate on more (cheap, 200-step) episodes.
-HAND_EVAL_EPISODES = 25
-
-def _hand_recipes(paper_algorithm: str) -> dict[str, Recipe]:
-    """Hammer (not yet tried here): observations and rewards normalised, 1M PPO steps."""
-    return _recipes(paper_algorithm, 0.2, 1_000_000, normalise=True,
-                    eval_episodes=HAND_EVAL_EPISODES)
-
-
 #: Pen, the one Adroit task where PPO learned here: VecNormalize, log std -1, and 100 evaluation
 #: episodes (on 25 the goal-to-goal spread of +-2,000 hid any trend). One-seed trial, mean of
 #: 100 episodes (standard error 100-300): 232 (step 0), 48, 370, 382, 674, 617, 1,462 (300k),
@@ -132,6 +122,14 @@ PEN_RECIPES = _recipes("SAC", 0.2, 400_000, normalise=True, eval_episodes=100,
 #: to retreat, not in opening the door (see the zoo README). Door's return hardly varies between
 #: episodes (+-0.4 to +-1.8 over 25 in the trials), so 10 evaluation episodes are enough.
 DOOR_RECIPES = _recipes("TD3", 0.2, 160_000, normalise=True, eval_episodes=10)
+
+#: Hammer: v1's reward has Door's sign error, but only in its small (x0.1) hand-to-hammer term;
+#: the nail terms (-10 x nail depth left, +25/+75 bonuses) dominate, so PPO behind VecNormalize
+#: learns to strike the nail. One-seed trial, 10 episodes per checkpoint: -232 (step 0), -236,
+#: -267, -219 (80k), +4.7 +- 148 (106k), -39, -82 (150k); at 106k the nail goes 0.03-0.04 m in
+#: on 3 of 10 episodes. The learning is a jump with a wide episode-to-episode spread, so
+#: checkpoints come every 12k steps and each is evaluated on 20 episodes.
+HAMMER_RECIPES = _recipes("SAC", 0.2, 240_000, normalise=True, eval_episodes=20)
 
 
 _ADROIT_NOTE = (
@@ -156,7 +154,7 @@ TASKS: dict[str, Task] = {
              _recipes("SAC", 0.2, 300_000, normalise=True, eval_episodes=10,
                       ppo_extra=CAUTIOUS_PPO)),
         Task("hammer", "AdroitHandHammer-v1", "hand", -274.856578, 12794.134825156867,
-             D4RL_SOURCE, _hand_recipes("SAC"), _ADROIT_NOTE),
+             D4RL_SOURCE, HAMMER_RECIPES, _ADROIT_NOTE, tier_floor="untrained"),
         Task("door", "AdroitHandDoor-v1", "hand", -56.512833, 2880.5693087298737,
              D4RL_SOURCE, DOOR_RECIPES, _ADROIT_NOTE, tier_floor="untrained"),
         Task("pen", "AdroitHandPen-v1", "hand", 96.262799, 3076.8331017826877,
