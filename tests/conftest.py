@@ -31,6 +31,23 @@ def clean_method_registry():
     registry._loaded = before[2]
 
 
+@pytest.fixture
+def override_recipe(monkeypatch):
+    """``override_recipe(task, preset, **changes)``: that preset's recipe, changed, for one test."""
+    import dataclasses
+
+    from mbbench import tasks
+
+    def override(task: str, preset: str, **changes):
+        original = tasks.TASKS[task]
+        recipe = dataclasses.replace(original.recipes[preset], **changes)
+        monkeypatch.setitem(tasks.TASKS, task, dataclasses.replace(
+            original, recipes={**original.recipes, preset: recipe}))
+        return recipe
+
+    return override
+
+
 @pytest.fixture(scope="session")
 def toy() -> Trajectories:
     """The default toy dataset: 6 behaviours x 40 episodes."""

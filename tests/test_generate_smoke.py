@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -14,7 +15,9 @@ import numpy as np
 import pytest
 
 from mbbench import storage
-from mbbench.datasets import manifest
+from mbbench.datasets import confirm, manifest
+from mbbench.datasets.confirm import CONFIRM_SEED
+from mbbench.datasets.pipeline import Generation, generate
 from mbbench.datasets.policy_io import file_sha256
 from mbbench.datasets.train import TrainJob, read_progress, train_seed
 from mbbench.datasets.variants import IMBALANCED_SHARES
@@ -184,3 +187,23 @@ def test_generate_without_trained_seeds_for_select_is_a_clean_error(tmp_path):
                   tmp_path / "minari")
     assert out.returncode == 2 and "has not finished training" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_the_select_stage_reevaluates_real_checkpoints(hopper_smoke, tmp_path, override_recipe):
+    """On the smoke Hopper runs: the selection's returns come from fresh evaluation seeds."""
+    base, _ = hopper_smoke
+    work = tmp_path / "work"
+    shutil.copytree(base / "work" / "smoke" / "hopper" / "train",
+                    work / "smoke" / "hopper" / "train")
+    override_recipe("hopper", "smoke", select_episodes=3)
+    generate(Generation(["hopper"], "smoke", stage="select", workdir=work, progress=False),
+             report=lambda _: None)
+    selection = json.loads((work / "smoke" / "hopper" / "select.json").read_text())
+    record = selection["reevaluated"]
+    assert record["episodes"] == 3 and record["first_seed"] == CONFIRM_SEED
+    measured = {(c["seed"], c["step"]): c["return_mean"] for c in record["checkpoints"]}
+    for p in selection["policies"]:
+        assert p["return_mean"] == measured[p["seed"], p["step"]]
+    expected = confirm.evaluate_checkpoint(confirm.ConfirmJob(
+        "hopper", "smoke", selection["policies"][0]["weights"], selection["policies"][0]["sha256"]))
+    assert expected["return_mean"] == selection["policies"][0]["return_mean"]  # deterministic

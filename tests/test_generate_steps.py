@@ -218,18 +218,14 @@ def test_manifest_verify_reports_ok_mismatch_missing_and_unreadable(datasets_roo
 
 @pytest.mark.parametrize("algorithm", ["SAC", "TD3"])
 def test_the_paper_preset_algorithms_train_checkpoint_and_export(algorithm, tmp_path,
-                                                                  monkeypatch):
+                                                                  override_recipe):
     """The off-policy path (replay buffer in the resume files, tanh-scaled actors), tiny budget."""
-    import dataclasses
-
     from mbbench.datasets.policy_io import load_policy
     from mbbench.datasets.train import TrainJob, train_seed
 
-    recipe = dataclasses.replace(HOPPER.recipe("paper"), algorithm=algorithm, train_steps=200,
-                                 checkpoint_every=100, eval_episodes=1,
-                                 hyperparameters=(("learning_starts", 100),))
-    monkeypatch.setitem(TASKS, "hopper", dataclasses.replace(
-        HOPPER, recipes={**HOPPER.recipes, "paper": recipe}))
+    override_recipe("hopper", "paper", algorithm=algorithm, train_steps=200,
+                    checkpoint_every=100, eval_episodes=1,
+                    hyperparameters=(("learning_starts", 100),))
     record = train_seed(TrainJob("hopper", "paper", 0, str(tmp_path)))
     assert record["done"] and record["algorithm"] == algorithm
     assert [c["step"] for c in record["checkpoints"]][0] == 0
@@ -239,20 +235,17 @@ def test_the_paper_preset_algorithms_train_checkpoint_and_export(algorithm, tmp_
     assert policy.config["output"] == "scale" and policy.config["algorithm"] == algorithm
 
 
-def test_normalised_training_resumes_with_its_observation_statistics(tmp_path, monkeypatch):
+def test_normalised_training_resumes_with_its_observation_statistics(tmp_path, monkeypatch,
+                                                                       override_recipe):
     """VecNormalize recipes (Walker2d, Adroit): the running statistics are saved with the resume
     files and carried on after an interruption, and every checkpoint's policy holds the
     statistics of its own step."""
-    import dataclasses
-
     import torch
 
     from mbbench.datasets import train
     from mbbench.datasets.train import TrainJob, train_seed
 
-    recipe = dataclasses.replace(HOPPER.recipe("smoke"), eval_episodes=1, normalise=True)
-    monkeypatch.setitem(TASKS, "hopper", dataclasses.replace(
-        HOPPER, recipes={**HOPPER.recipes, "smoke": recipe}))
+    recipe = override_recipe("hopper", "smoke", eval_episodes=1, normalise=True)
     evaluate, calls = train.evaluate_policy, []
 
     def interrupted_at_the_third_checkpoint(*args):

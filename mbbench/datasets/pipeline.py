@@ -27,6 +27,7 @@ from mbbench.atomic import write_json_atomic
 from mbbench.benchmark.runner import run_parallel
 from mbbench.datasets import manifest
 from mbbench.datasets.collect import CollectJob, collect_behaviour, is_collected, record_path
+from mbbench.datasets.confirm import confirm_returns
 from mbbench.datasets.envs import make_env
 from mbbench.datasets.mix import mix_task
 from mbbench.datasets.select import Checkpoint, format_selection, select_policies, tier_floor
@@ -141,7 +142,14 @@ def _select(gen: Generation, task: str, report) -> dict:
                                    str(directory / c["weights"]), c["sha256"])
                         for c in record["checkpoints"]]
     floor, floor_source = tier_floor(get_task(task), checkpoints)
+    reevaluated = None
+    if recipe.select_episodes:
+        checkpoints, reevaluated = confirm_returns(checkpoints, task, gen.preset, floor,
+                                                   gen.folder(task), gen.workers, gen.backend,
+                                                   gen.progress)
     selection = select_policies(checkpoints, task, recipe.algorithm, floor, floor_source)
+    if reevaluated is not None:
+        selection["reevaluated"] = reevaluated
     write_json_atomic(gen.folder(task) / "select.json", selection)
     normalised = get_task(task).normalised_score if get_task(task).ref_expert else None
     report(f"{task} ({gen.preset}): selected behaviour policies\n"

@@ -95,24 +95,9 @@ def select_policies(checkpoints: Sequence[Checkpoint], task_name: str, algorithm
 
     ``floor`` is scale 0 (see :func:`tier_floor`); None means the worst evaluated checkpoint.
     """
-    seeds = sorted({c.seed for c in checkpoints})
-    if len(seeds) < len(SLOTS):
-        raise MbbenchError(f"{task_name}: selection needs {len(SLOTS)} trained seeds, found "
-                           f"{len(seeds)} ({', '.join(map(str, seeds)) or 'none'})")
-    means = np.array([c.return_mean for c in checkpoints])
-    low = float(means.min()) if floor is None else float(floor)
-    best = float(means.max())
-    span = best - low if best > low else 1.0
-    fraction = {c: (c.return_mean - low) / span for c in checkpoints}
-    by_seed = {s: [c for c in checkpoints if c.seed == s and c.step > 0] for s in seeds}
-    untrained = [s for s, trained in by_seed.items() if not trained]
-    if untrained:
-        raise MbbenchError(f"{task_name}: seeds {', '.join(map(str, untrained))} have no trained "
-                           "checkpoint (step > 0) to select from")
-    candidate = {
-        (s, tier): min(by_seed[s], key=lambda c, t=target: (abs(fraction[c] - t), c.step))
-        for s in seeds for tier, target in TIER_TARGETS.items()
-    }
+    low, best, fraction = _scale(checkpoints, floor)
+    candidate = _tier_candidates(checkpoints, task_name, fraction)
+    seeds = sorted({seed for seed, _ in candidate})
     cost = {key: abs(fraction[c] - TIER_TARGETS[key[1]]) for key, c in candidate.items()}
     chosen_seeds = min(_assignments(seeds),
                        key=lambda a: (sum(cost[s, tier] for s, tier in zip(a, SLOTS, strict=True)),
@@ -132,6 +117,45 @@ def select_policies(checkpoints: Sequence[Checkpoint], task_name: str, algorithm
         "tiers_met": all(TIER_BANDS[c.tier][0] <= c.fraction <= TIER_BANDS[c.tier][1]
                          for c in chosen),
         "tiers_separated": _separated(chosen),
+    }
+
+
+def contenders(checkpoints: Sequence[Checkpoint], task_name: str,
+               floor: float | None = None) -> list[Checkpoint]:
+    """The checkpoints whose returns decide the selection: every seed's candidate for every
+    tier, and the best checkpoint (scale 1). ``confirm`` re-evaluates these (and the new
+    contenders their new returns bring in) instead of every checkpoint."""
+    _, _, fraction = _scale(checkpoints, floor)
+    pool = set(_tier_candidates(checkpoints, task_name, fraction).values())
+    pool.add(max(checkpoints, key=lambda c: (c.return_mean, -c.step)))
+    return sorted(pool, key=lambda c: (c.seed, c.step))
+
+
+def _scale(checkpoints: Sequence[Checkpoint],
+           floor: float | None) -> tuple[float, float, dict[Checkpoint, float]]:
+    """Scale 0 and 1, and every checkpoint's return on that scale."""
+    means = np.array([c.return_mean for c in checkpoints])
+    low = float(means.min()) if floor is None else float(floor)
+    best = float(means.max())
+    span = best - low if best > low else 1.0
+    return low, best, {c: (c.return_mean - low) / span for c in checkpoints}
+
+
+def _tier_candidates(checkpoints: Sequence[Checkpoint], task_name: str,
+                     fraction: dict[Checkpoint, float]) -> dict[tuple[int, str], Checkpoint]:
+    """Each seed's trained checkpoint closest to each tier's target."""
+    seeds = sorted({c.seed for c in checkpoints})
+    if len(seeds) < len(SLOTS):
+        raise MbbenchError(f"{task_name}: selection needs {len(SLOTS)} trained seeds, found "
+                           f"{len(seeds)} ({', '.join(map(str, seeds)) or 'none'})")
+    by_seed = {s: [c for c in checkpoints if c.seed == s and c.step > 0] for s in seeds}
+    untrained = [s for s, trained in by_seed.items() if not trained]
+    if untrained:
+        raise MbbenchError(f"{task_name}: seeds {', '.join(map(str, untrained))} have no trained "
+                           "checkpoint (step > 0) to select from")
+    return {
+        (s, tier): min(by_seed[s], key=lambda c, t=target: (abs(fraction[c] - t), c.step))
+        for s in seeds for tier, target in TIER_TARGETS.items()
     }
 
 
