@@ -41,6 +41,7 @@ class Recipe:
     hyperparameters: tuple[tuple[str, Any], ...] = ()  # extra SB3 constructor arguments
     normalise: bool = False  # train behind VecNormalize (observations and rewards)
     collect_envs: int = 8  # vectorised environments for evaluation and collection
+    select_episodes: int = 0  # > 0: re-evaluate the selection's contenders on this many episodes
 
     def algorithm_kwargs(self) -> dict[str, Any]:
         return dict(self.hyperparameters)
@@ -94,14 +95,15 @@ CAUTIOUS_PPO = (("policy_kwargs", {"log_std_init": -1.0}),)
 def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
              normalise: bool = False, eval_episodes: int = 5,
              ppo_extra: tuple[tuple[str, Any], ...] = (),
-             standard_seeds: int = 6) -> dict[str, Recipe]:
+             standard_seeds: int = 6, select_episodes: int = 0) -> dict[str, Recipe]:
     """The three presets of a task: smoke (tests), standard (the board), paper (Table 7)."""
     return {
         "smoke": Recipe("PPO", 4_096, 6, 1_024, 2, 2_000, 0.2, hyperparameters=SMOKE_PPO,
                         collect_envs=4),
         "standard": Recipe("PPO", standard_steps, standard_seeds, standard_steps // 20,
                            eval_episodes, 100_000, 0.2,
-                           hyperparameters=STANDARD_PPO + ppo_extra, normalise=normalise),
+                           hyperparameters=STANDARD_PPO + ppo_extra, normalise=normalise,
+                           select_episodes=select_episodes),
         "paper": Recipe(paper_algorithm, 1_000_000, 6, 50_000, 10, 500_000, paper_sigma,
                         n_envs=1),
     }
@@ -127,9 +129,12 @@ DOOR_RECIPES = _recipes("TD3", 0.2, 160_000, normalise=True, eval_episodes=10)
 #: the nail terms (-10 x nail depth left, +25/+75 bonuses) dominate, so PPO behind VecNormalize
 #: learns to strike the nail. One-seed trial, 10 episodes per checkpoint: -232 (step 0), -236,
 #: -267, -219 (80k), +4.7 +- 148 (106k), -39, -82 (150k); at 106k the nail goes 0.03-0.04 m in
-#: on 3 of 10 episodes. The learning is a jump with a wide episode-to-episode spread, so
-#: checkpoints come every 12k steps and each is evaluated on 20 episodes.
-HAMMER_RECIPES = _recipes("SAC", 0.2, 240_000, normalise=True, eval_episodes=20)
+#: on 3 of 10 episodes. The learning is a jump, so checkpoints come every 12k steps. An
+#: episode either drives the nail (10,000-20,000) or not (-100 to -230), so 20 episodes measure a
+#: checkpoint to +-1,100 (a third of the tier scale): the selection's contenders are measured
+#: again on 300 episodes (``select_episodes``, see ``datasets/confirm.py``).
+HAMMER_RECIPES = _recipes("SAC", 0.2, 240_000, normalise=True, eval_episodes=20,
+                          select_episodes=300)
 
 
 _ADROIT_NOTE = (
