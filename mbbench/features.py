@@ -44,10 +44,17 @@ def taat(data: Trajectories, kind: str = "mean", shift: float = 1.0) -> np.ndarr
 
 
 def standardise(features: np.ndarray) -> np.ndarray:
-    """Zero mean, unit variance per column; constant columns are left at zero."""
-    features = np.asarray(features, dtype=np.float64)
-    std = features.std(axis=0)
-    return (features - features.mean(axis=0)) / np.where(std > 0, std, 1.0)
+    """Zero mean, unit variance per column; constant columns are left at zero.
+
+    Works in place on one float64 copy: on Humanoid's 600k x 714 transitions the textbook
+    ``(x - x.mean(0)) / x.std(0)`` held four full-size temporaries (14 GB) and got a benchmark
+    worker killed for memory.
+    """
+    out = np.array(features, dtype=np.float64)  # a copy: the caller's array is not touched
+    out -= out.mean(axis=0)
+    std = np.sqrt(np.einsum("ij,ij->j", out, out) / max(out.shape[0], 1))
+    out /= np.where(std > 0, std, 1.0)
+    return out
 
 
 def taat_features(data: Trajectories, kind: str = "mean", standardize: bool = False) -> np.ndarray:

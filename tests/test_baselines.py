@@ -4,7 +4,7 @@ from sklearn.cluster import DBSCAN
 
 from mbbench.benchmark.evaluate import evaluate
 from mbbench.datasets.toy import ToyConfig, make_toy_dataset
-from mbbench.features import taat
+from mbbench.features import standardise, taat
 from mbbench.methods import available_methods, make_method
 
 PAPER_BASELINES = ["kmeans-actions", "kmeans-transitions", "kmeans-taat", "dbscan-taat"]
@@ -77,3 +77,17 @@ def test_geomean_equals_mean_for_constant_actions():
     from dataclasses import replace
     flat = replace(data, actions=const.astype(np.float32))
     np.testing.assert_allclose(taat(flat, "geomean"), taat(flat, "mean"), atol=1e-6)
+
+
+def test_standardise_matches_the_textbook_formula_and_leaves_its_input_alone():
+    rng = np.random.default_rng(0)
+    x = (rng.standard_normal((500, 4)) * [1.0, 10.0, 1e-3, 0.0] + [5.0, -2.0, 0.0, 7.0])
+    x = x.astype(np.float32)
+    before = x.copy()
+    z = standardise(x)
+    x64 = x.astype(np.float64)
+    expected = (x64 - x64.mean(0)) / np.where(x64.std(0) > 0, x64.std(0), 1.0)
+    np.testing.assert_allclose(z, expected, rtol=1e-12, atol=1e-12)
+    assert z.dtype == np.float64 and np.array_equal(x, before)
+    assert np.all(z[:, 3] == 0.0)  # a constant column stays at zero
+
