@@ -90,4 +90,3 @@ def test_standardise_matches_the_textbook_formula_and_leaves_its_input_alone():
     np.testing.assert_allclose(z, expected, rtol=1e-12, atol=1e-12)
     assert z.dtype == np.float64 and np.array_equal(x, before)
     assert np.all(z[:, 3] == 0.0)  # a constant column stays at zero
-

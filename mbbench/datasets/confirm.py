@@ -26,9 +26,8 @@ from typing import Any
 from mbbench.atomic import read_json, write_json_atomic
 from mbbench.benchmark.runner import run_parallel
 from mbbench.datasets.collect import check_policy_file
-from mbbench.datasets.policy_io import load_policy
-from mbbench.datasets.rollout import run_episodes
 from mbbench.datasets.select import Checkpoint, contenders
+from mbbench.datasets.train import evaluate_policy
 from mbbench.tasks import get_task
 
 #: Re-evaluation episodes use seeds CONFIRM_SEED, CONFIRM_SEED + 1, ... (training: 1,000,000).
@@ -51,9 +50,7 @@ def evaluate_checkpoint(job: ConfirmJob) -> dict[str, Any]:
     check_policy_file(job.weights, job.sha256)
     task = get_task(job.task)
     recipe = task.recipe(job.preset)
-    returns = run_episodes(task, load_policy(job.weights), first_seed=CONFIRM_SEED, sigma=0.0,
-                           n_envs=min(recipe.collect_envs, recipe.select_episodes),
-                           n_episodes=recipe.select_episodes).data.episode_returns
+    returns = evaluate_policy(task, recipe, job.weights, recipe.select_episodes, CONFIRM_SEED)
     return {"sha256": job.sha256, "return_mean": float(returns.mean()),
             "return_std": float(returns.std()), "episodes": recipe.select_episodes,
             "first_seed": CONFIRM_SEED}

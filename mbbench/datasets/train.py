@@ -60,12 +60,13 @@ def read_progress(directory: str | Path) -> dict[str, Any] | None:
     return read_json(path, "; delete the seed's folder to retrain it")
 
 
-def evaluate_policy(task: Task, recipe: Recipe, weights: str | Path) -> np.ndarray:
-    """Returns of the deterministic weights-only policy on the fixed evaluation seeds."""
-    policy = load_policy(weights)
-    rollouts = run_episodes(task, policy, first_seed=EVAL_SEED, sigma=0.0,
-                            n_envs=min(recipe.collect_envs, recipe.eval_episodes),
-                            n_episodes=recipe.eval_episodes)
+def evaluate_policy(task: Task, recipe: Recipe, weights: str | Path,
+                    n_episodes: int | None = None, first_seed: int = EVAL_SEED) -> np.ndarray:
+    """Returns of the deterministic weights-only policy on ``n_episodes`` fixed seeds from
+    ``first_seed`` (default: the recipe's evaluation episodes from EVAL_SEED)."""
+    n_episodes = recipe.eval_episodes if n_episodes is None else n_episodes
+    rollouts = run_episodes(task, load_policy(weights), first_seed=first_seed, sigma=0.0,
+                            n_envs=min(recipe.collect_envs, n_episodes), n_episodes=n_episodes)
     return rollouts.data.episode_returns
 
 
