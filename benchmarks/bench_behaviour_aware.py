@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from mbbench.benchmark.evaluate import evaluate
-from mbbench.datasets.toy import ToyConfig, make_toy_dataset
+from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.methods.behaviour_aware import seed_set as seed_module
 
 
@@ -43,15 +43,15 @@ def bench_full(per_behaviour: int, skip_off: bool) -> None:
     print(f"dataset: {data.n_transitions:,} transitions, {data.n_episodes} episodes, "
           f"6 behaviours")
     base = evaluate("kmeans-taat", data)
-    print(f"  kmeans-taat (baseline)    ARI {base['ari']:.3f}  {base['time_s']:7.1f} s")
+    print(f"  kmeans-taat (baseline)    ARI {base.ari:.3f}  {base.time_s:7.1f} s")
     settings = [("shortcuts on", {})]
     if not skip_off:
         settings.append(("shortcuts off", {"steps_per_trajectory": 0, "warm_start": False}))
     for label, params in settings:
         row = evaluate("behaviour-aware", data, params=params)
-        print(f"  behaviour-aware, {label:<13} ARI {row['ari']:.3f}  K {row['k_estimated']}  "
-              f"{row['time_s']:7.1f} s ({row['time_s'] / base['time_s']:.0f}x kmeans-taat)  "
-              f"peak +{row['peak_memory_mb']:.0f} MB")
+        print(f"  behaviour-aware, {label:<13} ARI {row.ari:.3f}  K {row.k_estimated}  "
+              f"{row.time_s:7.1f} s ({row.time_s / base.time_s:.0f}x kmeans-taat)  "
+              f"peak +{row.peak_memory_mb:.0f} MB")
 
 
 def main() -> None:

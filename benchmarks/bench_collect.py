@@ -21,9 +21,9 @@ from pathlib import Path
 
 import torch
 
-from mbbench.datasets.envs import make_env
-from mbbench.datasets.policy_io import export_sb3_policy, load_policy
-from mbbench.datasets.rollout import run_episodes
+from mbbench.generate.envs import make_env
+from mbbench.generate.policy_io import export_sb3_policy, load_policy
+from mbbench.generate.rollout import run_episodes
 from mbbench.tasks import get_task
 
 

@@ -14,7 +14,7 @@ import time
 from functools import partial
 
 from mbbench.benchmark.evaluate import evaluate
-from mbbench.datasets.toy import ToyConfig, make_toy_dataset
+from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.methods import make_method
 
 

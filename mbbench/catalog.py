@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from mbbench import storage
 from mbbench.data import Trajectories
-from mbbench.datasets.toy import ToyConfig, make_toy_dataset
 from mbbench.errors import MbbenchError
+from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.tasks import VARIANTS
 
 TOY_IDS = {f"mbbench/toy/default-{variant}-v0": variant for variant in VARIANTS}

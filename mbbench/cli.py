@@ -80,14 +80,31 @@ def _cmd_export(args: argparse.Namespace) -> None:
 
 
 def _cmd_methods(args: argparse.Namespace) -> None:
-    from mbbench.methods.registry import describe_methods
+    import inspect
 
+    from mbbench.methods.registry import broken_plugins, describe_methods, get_method
+
+    if args.name:  # one method: its whole docstring, hyperparameters documented there
+        cls = get_method(args.name)
+        print(f"{cls.name}  [{'given-k' if cls.needs_k else 'estimates-k'}]")
+        print(inspect.getdoc(cls) or "(no docstring)")
+        section = "Parameters\n----------"
+        if section not in (inspect.getdoc(cls) or ""):  # documented on a base or its config
+            base = next((b for b in cls.__mro__[1:] if section in (inspect.getdoc(b) or "")),
+                        None)
+            if base is not None:
+                print(f"\n{base.__name__}:\n{inspect.getdoc(base)}")
+        print("\ndefaults: " + ", ".join(f"{k}={v!r}" for k, v in cls.param_defaults().items()))
+        return
     for row in describe_methods():
         print(f"{row['name']}  [{row['track']}]  from {row['source']}")
         if row["summary"]:
             print(f"    {row['summary']}")
         params = ", ".join(f"{k}={v!r}" for k, v in row["params"].items()) or "(none)"
         print(f"    params: {params}")
+    for name, reason in broken_plugins().items():
+        print(f"{name}  [not loaded]  {reason}")
+    print("`mbbench methods NAME` documents one method's hyperparameters.")
 
 
 def _seeds(args: argparse.Namespace) -> list[int]:
@@ -97,7 +114,7 @@ def _seeds(args: argparse.Namespace) -> list[int]:
 
 
 def _cmd_run(args: argparse.Namespace) -> None:
-    from mbbench.benchmark.run import format_rows, run_benchmark, split_params
+    from mbbench.benchmark.campaign import format_rows, run_benchmark, split_params
     from mbbench.methods.base import parse_param_list
     from mbbench.methods.registry import get_method
 
@@ -113,20 +130,39 @@ def _cmd_run(args: argparse.Namespace) -> None:
     print(f"results: {args.results}")
 
 
+def _cmd_rescore(args: argparse.Namespace) -> None:
+    from mbbench.benchmark.rescore import format_rescore, rescore
+
+    results = _results_files(args.results)
+    found = rescore(results, write=args.write)
+    print(format_rescore(found))
+    differs = sum(r.outcome == "differs" for r in found)
+    errors = sum(r.outcome == "error" for r in found)
+    if args.write and differs:
+        print(f"rewrote the scores of {differs} row(s)")
+    if errors or (differs and not args.write):
+        raise MbbenchError(f"{differs} row(s) differ from their stored labels' scores, "
+                           f"{errors} could not be rescored")
+
+
+def _results_files(given: list[str] | None) -> list[str]:
+    results = given or sorted(str(p) for p in Path("leaderboard/results").glob("*.jsonl"))
+    if not results:
+        raise MbbenchError("no results files given and none in leaderboard/results/")
+    return results
+
+
 def _cmd_leaderboard(args: argparse.Namespace) -> None:
     from mbbench.leaderboard import publish
 
-    results = args.results or sorted(str(p) for p in Path("leaderboard/results").glob("*.jsonl"))
-    if not results:
-        raise MbbenchError("no results files given and none in leaderboard/results/")
-    target = publish(results, args.out, note=args.note)
+    target = publish(_results_files(args.results), args.out, note=args.note)
     print(f"wrote {target}")
     if args.print:
         print(target.read_text())
 
 
 def _cmd_demo(args: argparse.Namespace) -> None:
-    from mbbench.benchmark.run import run_benchmark
+    from mbbench.benchmark.campaign import run_benchmark
     from mbbench.leaderboard import publish
     from mbbench.methods.registry import available_methods
 
@@ -144,7 +180,7 @@ def _cmd_demo(args: argparse.Namespace) -> None:
 
 
 def _cmd_generate(args: argparse.Namespace) -> None:
-    from mbbench.datasets.pipeline import Generation, default_workdir, generate, generation_tasks
+    from mbbench.generate.pipeline import Generation, default_workdir, generate, generation_tasks
 
     gen = Generation(
         tasks=generation_tasks(args.task), preset=args.preset, stage=args.stage,
@@ -160,7 +196,7 @@ def _cmd_generate(args: argparse.Namespace) -> None:
 
 
 def _cmd_verify(args: argparse.Namespace) -> None:
-    from mbbench.datasets import manifest
+    from mbbench.generate import manifest
 
     rows = manifest.verify(args.manifest, args.ids or None)
     width = max(len(r["id"]) for r in rows)
@@ -209,7 +245,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("id")
     p.add_argument("file")
 
-    add("methods", _cmd_methods, "list registered clustering methods: track, params, source")
+    p = add("methods", _cmd_methods, "list registered clustering methods: track, params, source")
+    p.add_argument("name", nargs="?", help="document this method's hyperparameters")
 
     p = add("run", _cmd_run, "evaluate methods on datasets over seeds; append rows to a store")
     p.add_argument("--method", required=True, help="method name(s), comma-separated")
@@ -227,6 +264,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--time-limit", type=float, default=None, help="seconds per run")
     p.add_argument("--force", action="store_true", help="recompute rows already in the store")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    p = add("rescore", _cmd_rescore,
+            "recompute every row's scores from its stored labels (no clustering)")
+    p.add_argument("--results", nargs="*", help="results files (default leaderboard/results/*)")
+    p.add_argument("--write", action="store_true",
+                   help="rewrite rows whose recomputed scores differ (default: only report)")
 
     p = add("leaderboard", _cmd_leaderboard, "render the markdown leaderboard from results")
     p.add_argument("--results", nargs="*", help="results files (default leaderboard/results/*)")

@@ -57,7 +57,7 @@ def standardise(features: np.ndarray) -> np.ndarray:
     return out
 
 
-def taat_features(data: Trajectories, kind: str = "mean", standardize: bool = False) -> np.ndarray:
+def taat_features(data: Trajectories, kind: str = "mean", standardised: bool = False) -> np.ndarray:
     """TAAT of every trajectory, optionally standardised: the input of the TAAT baselines."""
     features = taat(data, kind)
-    return standardise(features) if standardize else features
+    return standardise(features) if standardised else features

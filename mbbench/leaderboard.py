@@ -8,7 +8,6 @@ ours.
 
 from __future__ import annotations
 
-import json
 from collections import defaultdict
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -18,6 +17,7 @@ import numpy as np
 
 from mbbench.atomic import atomic_path, write_text_atomic
 from mbbench.benchmark.results import ResultStore, latest_rows
+from mbbench.benchmark.rows import ResultRow
 from mbbench.errors import MbbenchError
 from mbbench.methods.registry import available_methods
 from mbbench.tasks import TASKS, VARIANTS
@@ -50,9 +50,9 @@ PAPER_COLUMNS = (
 )
 
 
-def load_rows(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
+def load_rows(paths: Sequence[str | Path]) -> list[ResultRow]:
     """Rows of every results file, the latest per measurement."""
-    rows: list[dict[str, Any]] = []
+    rows: list[ResultRow] = []
     for path in paths:
         if not Path(path).exists():
             raise MbbenchError(f"{path}: no such results file")
@@ -61,6 +61,7 @@ def load_rows(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
 
 
 def _column_label(method: str, params: dict[str, Any], track: str) -> str:
+    """The method's name, its non-default label-shaping hyperparameters and its track marks."""
     cls = available_methods().get(method)
     defaults = cls.param_defaults() if cls is not None else {}
     changed = {k: v for k, v in params.items() if defaults.get(k, object()) != v}
@@ -73,13 +74,12 @@ def _column_label(method: str, params: dict[str, Any], track: str) -> str:
     return label
 
 
-def _dataset_label(row: dict[str, Any]) -> str:
-    task, preset = row.get("task"), row.get("preset")
-    return f"{task} ({preset})" if task and preset else str(row.get("dataset"))
+def _dataset_label(row: ResultRow) -> str:
+    return f"{row.task} ({row.preset})" if row.task and row.preset else row.dataset
 
 
-def _domain(row: dict[str, Any]) -> str:
-    task = TASKS.get(str(row.get("task")))
+def _domain(row: ResultRow) -> str:
+    task = TASKS.get(str(row.task))
     return task.domain if task is not None else "other"
 
 
@@ -92,24 +92,22 @@ def _method_sort_key(column: tuple[str, str]) -> tuple:
 class _Grid:
     """ARI (and other fields) grouped by variant, dataset and method column."""
 
-    def __init__(self, rows: Iterable[dict[str, Any]]):
-        self.values: dict[tuple, list[dict[str, Any]]] = defaultdict(list)
-        self.failures: list[dict[str, Any]] = []
+    def __init__(self, rows: Iterable[ResultRow]):
+        self.values: dict[tuple, list[ResultRow]] = defaultdict(list)
+        self.failures: list[ResultRow] = []
         self.labels: dict[tuple[str, str], str] = {}
         self.domains: dict[str, str] = {}
         self.tasks: dict[str, tuple[str | None, str | None]] = {}
         for row in rows:
-            column = (row["method"], json.dumps(row.get("params", {}), sort_keys=True))
-            self.labels.setdefault(column, _column_label(row["method"], row.get("params", {}),
-                                                         row.get("track", "estimates-k")))
-            if row.get("status") != "ok":
+            column = row.column()
+            self.labels.setdefault(column, _column_label(row.method, row.params, row.track))
+            if not row.ok:
                 self.failures.append(row)
                 continue
             dataset = _dataset_label(row)
             self.domains[dataset] = _domain(row)
-            self.tasks[dataset] = (row.get("task"), row.get("preset"))
-            variant = row.get("variant") or "mixed"
-            self.values[(variant, dataset, column)].append(row)
+            self.tasks[dataset] = (row.task, row.preset)
+            self.values[(row.variant or "mixed", dataset, column)].append(row)
 
     def variants(self) -> list[str]:
         present = {key[0] for key in self.values}
@@ -124,8 +122,8 @@ class _Grid:
         return sorted(cols, key=_method_sort_key)
 
     def field(self, variant: str, dataset: str, column: tuple, name: str) -> np.ndarray:
-        return np.array([r[name] for r in self.values.get((variant, dataset, column), [])
-                         if r.get(name) is not None], dtype=np.float64)
+        return np.array([getattr(r, name) for r in self.values.get((variant, dataset, column), [])
+                         if getattr(r, name) is not None], dtype=np.float64)
 
 
 def _mean_std(values: np.ndarray, digits: int = 3) -> str:
@@ -175,7 +173,7 @@ def _k_table(grid: _Grid) -> list[str]:
     for variant in grid.variants():
         columns = grid.columns(variant)
         for dataset in grid.datasets(variant):
-            k_true = next((r["k_true"] for c in columns
+            k_true = next((r.k_true for c in columns
                            for r in grid.values.get((variant, dataset, c), [])), "?")
             cells = [_mean_std(grid.field(variant, dataset, c, "k_estimated"), 1)
                      for c in columns]
@@ -225,13 +223,13 @@ def _ours(grid: _Grid, task: str, method: str, variant: str) -> str:
     return "—"
 
 
-def render_markdown(rows: Sequence[dict[str, Any]], figure: str | None = FIGURE_NAME,
+def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
                     sources: Sequence[str] = (), note: str | None = None) -> str:
     """The leaderboard page for ``rows`` (use :func:`latest_rows` first)."""
     if not rows:
         raise MbbenchError("no result rows to build a leaderboard from")
     grid = _Grid(rows)
-    seeds = sorted({r.get("seed") for r in rows if r.get("seed") is not None})
+    seeds = sorted({r.seed for r in rows})
     lines = [
         "# mbbench leaderboard",
         "",
@@ -265,14 +263,13 @@ def render_markdown(rows: Sequence[dict[str, Any]], figure: str | None = FIGURE_
     if grid.failures:
         lines += ["## Failed runs", ""]
         lines += _table(["method", "dataset", "seed", "reason"], [
-            [r["method"], str(r.get("dataset")), str(r.get("seed")),
-             str(r.get("error")).replace("|", "\\|")]
+            [r.method, r.dataset, str(r.seed), str(r.error).replace("|", "\\|")]
             for r in grid.failures
         ]) + [""]
     return "\n".join(lines)
 
 
-def render_figure(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
+def render_figure(rows: Sequence[ResultRow], path: str | Path) -> Path:
     """Grouped bar chart of mean ARI per dataset and method, one panel per variant."""
     import matplotlib
 
@@ -313,7 +310,7 @@ def publish(results: Sequence[str | Path], out_dir: str | Path, note: str | None
     """Write ``out_dir/README.md`` and its figure from the given results files."""
     rows = load_rows(results)
     out_dir = Path(out_dir)
-    has_ok = any(r.get("status") == "ok" for r in rows)
+    has_ok = any(r.ok for r in rows)
     if has_ok:
         render_figure(rows, out_dir / FIGURE_NAME)
     text = render_markdown(rows, FIGURE_NAME if has_ok else None,

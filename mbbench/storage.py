@@ -225,16 +225,16 @@ def _create_with_minari(data: Trajectories, dataset_id: str, description: str | 
         )
     meta = data.metadata
     with warnings.catch_warnings():
-        # Minari nags about optional fields (author email, eval env) we deliberately leave out.
+        # Minari nags about optional fields (author, permalink, eval env) we deliberately leave out.
         warnings.filterwarnings("ignore", category=UserWarning, module=r"minari\..*")
         dataset = minari.create_dataset_from_buffers(
             dataset_id,
             buffers,
             observation_space=observation_space,
             action_space=action_space,
-            algorithm_name=str(meta.get("algorithm", "mbbench")),
-            author="mbbench",
-            code_permalink="mbbench",
+            # What made the data (e.g. "SB3 PPO, 6 behaviour policies, N(0, 0.2) exploration
+            # noise"), as the generator records it; no author or permalink is invented.
+            algorithm_name=meta.get("algorithm"),
             description=description or f"mbbench dataset {dataset_id}",
             data_format="hdf5",
             **_env_and_reference_scores(meta),

@@ -25,6 +25,22 @@ DOMAINS = ("locomotion", "hand", "toy")
 
 D4RL_SOURCE = "D4RL infos.py REF_MIN_SCORE / REF_MAX_SCORE"
 
+# Seeds and targets shared by every task and preset: with the recipes below they decide every
+# byte of a dataset, and the generator reads them from here.
+#: Episodes of every checkpoint evaluation use env seeds EVAL_SEED, EVAL_SEED + 1, ...
+EVAL_SEED = 1_000_000
+#: The select stage re-evaluates its contenders on seeds CONFIRM_SEED, ... (disjoint).
+CONFIRM_SEED = 2_000_000
+#: Behaviour ``label`` collects its episodes with seeds COLLECT_SEED + label * SEED_STRIDE + j.
+COLLECT_SEED = 100_000_000
+SEED_STRIDE = 10_000_000
+#: Root of the variant generators: variant i uses default_rng([MIX_SEED, i]).
+MIX_SEED = 20_240_721
+#: Target share of the tier scale per tier (the selection takes the nearest checkpoints) and
+#: the band each tier must fall in for ``tiers_met``.
+TIER_TARGETS = {"expert": 1.0, "intermediate": 0.625, "weak": 0.325}
+TIER_BANDS = {"expert": (0.85, float("inf")), "intermediate": (0.55, 0.70), "weak": (0.25, 0.40)}
+
 
 @dataclass(frozen=True)
 class Recipe:
@@ -39,7 +55,7 @@ class Recipe:
     exploration_sigma: float  # std of the Gaussian noise added to the deterministic action
     n_envs: int = 4  # vectorised environments for training
     hyperparameters: tuple[tuple[str, Any], ...] = ()  # extra SB3 constructor arguments
-    normalise: bool = False  # train behind VecNormalize (observations and rewards)
+    vecnormalize: bool = False  # train behind SB3 VecNormalize (observations and rewards)
     collect_envs: int = 8  # vectorised environments for evaluation and collection
     select_episodes: int = 0  # > 0: re-evaluate the selection's contenders on this many episodes
 
@@ -75,7 +91,7 @@ class Task:
         return (returns - self.ref_random) / (self.ref_expert - self.ref_random)
 
 
-#: SB3 PPO settings measured on these machines (DEPENDENCIES.md): 4 envs, 512 steps each per
+#: SB3 PPO settings measured on the project's 2-core machines: 4 envs, 512 steps each per
 #: update, minibatches of 64, defaults otherwise.
 STANDARD_PPO = (("n_steps", 512), ("batch_size", 64))
 #: Smoke: 4 updates of 1,024 steps, each followed by a checkpoint, so selection has 5 per seed.
@@ -93,7 +109,7 @@ CAUTIOUS_PPO = (("policy_kwargs", {"log_std_init": -1.0}),)
 
 
 def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
-             normalise: bool = False, eval_episodes: int = 5,
+             vecnormalize: bool = False, eval_episodes: int = 5,
              ppo_extra: tuple[tuple[str, Any], ...] = (),
              standard_seeds: int = 6, select_episodes: int = 0) -> dict[str, Recipe]:
     """The three presets of a task: smoke (tests), standard (the board), paper (Table 7)."""
@@ -102,7 +118,7 @@ def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
                         collect_envs=4),
         "standard": Recipe("PPO", standard_steps, standard_seeds, standard_steps // 20,
                            eval_episodes, 100_000, 0.2,
-                           hyperparameters=STANDARD_PPO + ppo_extra, normalise=normalise,
+                           hyperparameters=STANDARD_PPO + ppo_extra, vecnormalize=vecnormalize,
                            select_episodes=select_episodes),
         "paper": Recipe(paper_algorithm, 1_000_000, 6, 50_000, 10, 500_000, paper_sigma,
                         n_envs=1),
@@ -113,7 +129,7 @@ def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
 #: episodes (on 25 the goal-to-goal spread of +-2,000 hid any trend). One-seed trial, mean of
 #: 100 episodes (standard error 100-300): 232 (step 0), 48, 370, 382, 674, 617, 1,462 (300k),
 #: 1,976 (400k), 1,665, 799 (600k). Not yet run at size.
-PEN_RECIPES = _recipes("SAC", 0.2, 400_000, normalise=True, eval_episodes=100,
+PEN_RECIPES = _recipes("SAC", 0.2, 400_000, vecnormalize=True, eval_episodes=100,
                        ppo_extra=CAUTIOUS_PPO)
 
 #: Door: PPO from scratch never opens the door. With the corrected (v2) reward it stays flat at
@@ -123,7 +139,7 @@ PEN_RECIPES = _recipes("SAC", 0.2, 400_000, normalise=True, eval_episodes=100,
 #: measured from the untrained return: six behaviours that differ in how far they have learned
 #: to retreat, not in opening the door (see the zoo README). Door's return hardly varies between
 #: episodes (+-0.4 to +-1.8 over 25 in the trials), so 10 evaluation episodes are enough.
-DOOR_RECIPES = _recipes("TD3", 0.2, 160_000, normalise=True, eval_episodes=10)
+DOOR_RECIPES = _recipes("TD3", 0.2, 160_000, vecnormalize=True, eval_episodes=10)
 
 #: Hammer: v1's reward has Door's sign error, but only in its small (x0.1) hand-to-hammer term;
 #: the nail terms (-10 x nail depth left, +25/+75 bonuses) dominate, so PPO behind VecNormalize
@@ -133,7 +149,7 @@ DOOR_RECIPES = _recipes("TD3", 0.2, 160_000, normalise=True, eval_episodes=10)
 #: episode either drives the nail (10,000-20,000) or not (-100 to -230), so 20 episodes measure a
 #: checkpoint to +-1,100 (a third of the tier scale): the selection's contenders are measured
 #: again on 300 episodes (``select_episodes``, see ``datasets/confirm.py``).
-HAMMER_RECIPES = _recipes("SAC", 0.2, 240_000, normalise=True, eval_episodes=20,
+HAMMER_RECIPES = _recipes("SAC", 0.2, 240_000, vecnormalize=True, eval_episodes=20,
                           select_episodes=300)
 
 
@@ -150,13 +166,13 @@ TASKS: dict[str, Task] = {
         Task("hopper", "Hopper-v5", "locomotion", -20.272305, 3234.3, D4RL_SOURCE,
              _recipes("TD3", 0.2, 300_000)),
         Task("walker2d", "Walker2d-v5", "locomotion", 1.629008, 4592.3, D4RL_SOURCE,
-             _recipes("SAC", 0.15, 300_000, normalise=True, standard_seeds=8)),
+             _recipes("SAC", 0.15, 300_000, vecnormalize=True, standard_seeds=8)),
         Task("ant", "Ant-v5", "locomotion", -325.6, 3879.7, D4RL_SOURCE,
-             _recipes("SAC", 0.2, 300_000, normalise=True, eval_episodes=10,
+             _recipes("SAC", 0.2, 300_000, vecnormalize=True, eval_episodes=10,
                       ppo_extra=CAUTIOUS_PPO), tier_floor="untrained"),
         Task("humanoid", "Humanoid-v5", "locomotion", None, None,
              "D4RL has no humanoid references; normalised scores are not reported",
-             _recipes("SAC", 0.2, 300_000, normalise=True, eval_episodes=10,
+             _recipes("SAC", 0.2, 300_000, vecnormalize=True, eval_episodes=10,
                       ppo_extra=CAUTIOUS_PPO)),
         Task("hammer", "AdroitHandHammer-v1", "hand", -274.856578, 12794.134825156867,
              D4RL_SOURCE, HAMMER_RECIPES, _ADROIT_NOTE, tier_floor="untrained"),
@@ -165,7 +181,7 @@ TASKS: dict[str, Task] = {
         Task("pen", "AdroitHandPen-v1", "hand", 96.262799, 3076.8331017826877,
              D4RL_SOURCE, PEN_RECIPES),
         Task("toy", "mbbench/PointMass-v0", "toy", None, None,
-             "synthetic task (mbbench.datasets.toy); no reference returns"),
+             "synthetic task (mbbench.generate.toy); no reference returns"),
     ]
 }
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mbbench.data import Trajectories
-from mbbench.datasets.toy import ToyConfig, make_toy_dataset
+from mbbench.generate.toy import ToyConfig, make_toy_dataset
 
 
 @pytest.fixture(autouse=True)
@@ -19,16 +19,10 @@ def datasets_root(tmp_path, monkeypatch):
 @pytest.fixture(autouse=True)
 def clean_method_registry():
     """Methods a test registers do not leak into later tests."""
-    from mbbench.methods import registry
+    from mbbench.methods.registry import isolated_registry
 
-    registry.available_methods()
-    before = dict(registry._REGISTRY), dict(registry._SOURCES), registry._loaded
-    yield
-    registry._REGISTRY.clear()
-    registry._REGISTRY.update(before[0])
-    registry._SOURCES.clear()
-    registry._SOURCES.update(before[1])
-    registry._loaded = before[2]
+    with isolated_registry():
+        yield
 
 
 @pytest.fixture

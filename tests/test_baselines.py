@@ -2,10 +2,13 @@ import numpy as np
 import pytest
 from sklearn.cluster import DBSCAN
 
+from mbbench.baselines.dbscan import DBSCANTAAT
 from mbbench.benchmark.evaluate import evaluate
-from mbbench.datasets.toy import ToyConfig, make_toy_dataset
+from mbbench.errors import MbbenchError
 from mbbench.features import standardise, taat
+from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.methods import available_methods, make_method
+from mbbench.metrics import adjusted_rand_index
 
 PAPER_BASELINES = ["kmeans-actions", "kmeans-transitions", "kmeans-taat", "dbscan-taat"]
 
@@ -20,22 +23,22 @@ def test_all_baselines_registered():
 def test_taat_beats_single_actions_as_in_the_paper(toy):
     taat_row = evaluate("kmeans-taat", toy)
     actions_row = evaluate("kmeans-actions", toy)
-    assert taat_row["ari"] >= 0.95
-    assert actions_row["ari"] < 0.3
-    assert actions_row["label_level"] == "transition" and taat_row["label_level"] == "episode"
+    assert taat_row.ari >= 0.95
+    assert actions_row.ari < 0.3
+    assert actions_row.label_level == "transition" and taat_row.label_level == "episode"
 
 
 def test_kmeans_subsample_fit_keeps_quality(toy):
     full = make_method("kmeans-taat").fit_predict(toy, n_clusters=6)
     sub = make_method("kmeans-taat", {"max_fit_samples": 120}).fit_predict(toy, n_clusters=6)
-    from mbbench.benchmark.metrics import adjusted_rand_index
+    from mbbench.metrics import adjusted_rand_index
     assert adjusted_rand_index(full, sub) > 0.95
 
 
 def test_model_selection_baselines_estimate_k(toy):
-    assert evaluate("gmm-bic-taat", toy)["k_estimated"] == 6
+    assert evaluate("gmm-bic-taat", toy).k_estimated == 6
     row = evaluate("hdbscan-taat", toy)
-    assert row["ari"] > 0.9
+    assert row.ari > 0.9
 
 
 def test_dbscan_precomputed_graph_matches_plain_dbscan(toy):
@@ -54,13 +57,29 @@ def test_dbscan_oracle_is_at_least_as_good_as_internal_choice():
     data = make_toy_dataset(ToyConfig(n_behaviours=3, separation=1.5, episodes_per_behaviour=20))
     internal = evaluate("dbscan-taat", data)
     oracle = evaluate("dbscan-taat", data, params={"selection": "oracle"})
-    assert oracle["ari"] >= internal["ari"] - 1e-12
-    assert oracle["ari"] > 0.9
+    assert oracle.ari >= internal.ari - 1e-12
+    assert oracle.ari > 0.9
 
 
 def test_dbscan_rejects_unknown_selection(toy):
     row = evaluate("dbscan-taat", toy, params={"selection": "best"})
-    assert row["status"] == "failed" and "selection must be" in row["error"]
+    assert row.status == "failed" and "selection must be one of" in row.error
+
+
+def test_dbscan_oracle_takes_the_truth_only_as_an_argument(toy):
+    method = DBSCANTAAT(selection="oracle", eps_min=0.005, eps_max=0.1, n_eps=10,
+                        min_samples_max=5)
+    assert method.uses_ground_truth and not DBSCANTAAT().uses_ground_truth
+    with pytest.raises(MbbenchError, match="selection=oracle needs ground_truth="):
+        method.fit_predict(toy)
+    # The oracle follows the argument, not the data's labels: told the truth it scores at least
+    # as well against the truth as when told a shuffled labelling.
+    shuffled = np.random.default_rng(0).permutation(toy.labels)
+    told_truth = method.fit_predict(toy, ground_truth=toy.labels)
+    told_shuffled = method.fit_predict(toy, ground_truth=shuffled)
+    weights = toy.episode_lengths
+    assert (adjusted_rand_index(toy.labels, told_truth, weights)
+            > adjusted_rand_index(toy.labels, told_shuffled, weights))
 
 
 @pytest.mark.parametrize("kind", ["mean", "geomean", "std-l1"])

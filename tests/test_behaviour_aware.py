@@ -1,12 +1,13 @@
 """The behaviour-aware method end to end on the toy task (section 5 as a whole)."""
 
 import json
+import re
 
 import numpy as np
 import pytest
 
 from mbbench.benchmark.evaluate import evaluate
-from mbbench.datasets.toy import ToyConfig, make_toy_dataset
+from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.methods import make_method
 
 GRADED = ToyConfig(pair_closeness=0.8, separation=0.3)
@@ -16,17 +17,17 @@ GRADED = ToyConfig(pair_closeness=0.8, separation=0.3)
 def test_finds_six_graded_behaviours(toy):
     for data in (toy, make_toy_dataset(GRADED)):
         row = evaluate("behaviour-aware", data, seed=0)
-        assert row["status"] == "ok", row["error"]
-        assert row["k_estimated"] == 6
-        assert row["ari"] >= 0.95
+        assert row.status == "ok", row.error
+        assert row.k_estimated == 6
+        assert row.ari >= 0.95
 
 
 @pytest.mark.parametrize("n_behaviours", [1, 2])
 def test_finds_one_or_two_behaviours(n_behaviours):
     data = make_toy_dataset(ToyConfig(n_behaviours=n_behaviours, seed=5))
     row = evaluate("behaviour-aware", data, seed=0)
-    assert row["k_estimated"] == n_behaviours
-    assert row["ari"] == pytest.approx(1.0)
+    assert row.k_estimated == n_behaviours
+    assert row.ari == pytest.approx(1.0)
 
 
 def test_deterministic_given_seed():
@@ -53,13 +54,27 @@ def test_every_trajectory_gets_a_label_and_diagnostics_explain_k(tmp_path):
 def test_public_code_options_run(params):
     data = make_toy_dataset(ToyConfig(n_behaviours=2, episodes_per_behaviour=30, seed=9))
     row = evaluate("behaviour-aware", data, params=params)
-    assert row["status"] == "ok", row["error"]
-    assert row["ari"] > 0.9
+    assert row.status == "ok", row.error
+    assert row.ari > 0.9
 
 
-def test_bad_options_fail_with_a_reason():
+def test_bad_options_fail_with_a_reason_before_any_work(monkeypatch):
+    from mbbench.methods.behaviour_aware import method
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the seed search ran before the parameters were checked")
+
+    monkeypatch.setattr(method, "seed_set", no_work)
     data = make_toy_dataset(ToyConfig(n_behaviours=2, episodes_per_behaviour=10))
-    assert "feature must be one of" in evaluate(
-        "behaviour-aware", data, params={"feature": "median"})["error"]
-    assert "unknown threshold method" in evaluate(
-        "behaviour-aware", data, params={"threshold": "otsu"})["error"]
+    cases = {"feature": ("median", "feature must be one of 'mean', 'geomean', 'std-l1'"),
+             "threshold": ("otsu", "threshold must be one of 'kde', 'poly', got 'otsu'"),
+             "valley": ("leftmost", "valley must be one of"),
+             "g2_share": (1.5, r"g2_share must be a number in \(0, 1\]"),
+             "block_steps": (0, r"block_steps must be an int in \[1, inf\]"),
+             "warm_start": ("yes", "warm_start must be a bool"),
+             "mixed_share": (0.0, "must not all be 0")}
+    for name, (value, message) in cases.items():
+        extra = {"half_random_share": 0.0, "random_share": 0.0} if name == "mixed_share" else {}
+        row = evaluate("behaviour-aware", data, params={name: value, **extra})
+        assert row.status == "failed" and re.search(message, row.error), (name, row.error)
+        assert row.error.startswith("bad hyperparameters: behaviour-aware:")

@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 from mbbench import tasks
-from mbbench.datasets import confirm
-from mbbench.datasets.confirm import CONFIRM_SEED, confirm_returns
-from mbbench.datasets.select import Checkpoint, contenders, select_policies
 from mbbench.errors import MbbenchError
+from mbbench.generate import confirm
+from mbbench.generate.confirm import confirm_returns
+from mbbench.generate.selection import Checkpoint, contenders, select_policies
+from mbbench.tasks import CONFIRM_SEED
 
 FINALS = (1000, 980, 700, 690, 400, 380)
 

@@ -3,8 +3,9 @@ import time
 
 import numpy as np
 
+from mbbench.benchmark.campaign import run_benchmark
 from mbbench.benchmark.evaluate import evaluate
-from mbbench.benchmark.run import run_benchmark
+from mbbench.benchmark.rows import ResultRow
 from mbbench.methods import ClusteringMethod
 
 
@@ -53,12 +54,12 @@ def test_broken_plugins_give_failed_rows_and_others_still_run(tmp_path):
     rows = run_benchmark([Raises, WrongLength, ReturnsNaN, Sleeps, "kmeans-taat"], ["toy"],
                          results=results, time_limit=1.0, progress=False)
     assert time.perf_counter() - start < 20
-    by_method = {r["method"]: r for r in rows}
-    assert by_method["broken-raises"]["error"].startswith("raised RuntimeError: boom")
-    assert "returned 241 labels; expected 240" in by_method["broken-length"]["error"]
-    assert "NaN" in by_method["broken-nan"]["error"]
-    assert "time limit of 1 s" in by_method["broken-sleeps"]["error"]
-    assert by_method["kmeans-taat"]["status"] == "ok"
+    by_method = {r.method: r for r in rows}
+    assert by_method["broken-raises"].error.startswith("raised RuntimeError: boom")
+    assert "returned 241 labels; expected 240" in by_method["broken-length"].error
+    assert "NaN" in by_method["broken-nan"].error
+    assert "time limit of 1 s" in by_method["broken-sleeps"].error
+    assert by_method["kmeans-taat"].status == "ok"
     stored = [json.loads(line) for line in results.read_text().splitlines()]
     assert sorted(r["status"] for r in stored) == ["failed"] * 4 + ["ok"]
 
@@ -66,7 +67,7 @@ def test_broken_plugins_give_failed_rows_and_others_still_run(tmp_path):
 def test_broken_plugins_in_worker_processes(tmp_path):
     rows = run_benchmark([Raises, Sleeps, "kmeans-taat"], ["toy"], results=None, workers=2,
                          time_limit=1.0, progress=False)
-    statuses = {r["method"]: r["status"] for r in rows}
+    statuses = {r.method: r.status for r in rows}
     assert statuses == {"broken-raises": "failed", "broken-sleeps": "failed",
                         "kmeans-taat": "ok"}
 
@@ -74,28 +75,27 @@ def test_broken_plugins_in_worker_processes(tmp_path):
 def test_method_cannot_modify_the_dataset(toy):
     before = toy.actions.copy()
     row = evaluate(Mutates, toy)
-    assert row["status"] == "failed" and "read-only" in row["error"]
+    assert row.status == "failed" and "read-only" in row.error
     np.testing.assert_array_equal(toy.actions, before)
     assert toy.actions.flags.writeable
 
 
 def test_row_records_provenance_and_scores(toy):
     row = evaluate("kmeans-taat", toy, seed=2)
-    for key in ("method", "params", "dataset", "dataset_sha256", "seed", "ari", "ari_episode",
-                "nmi", "k_estimated", "k_true", "time_s", "peak_memory_mb", "versions",
-                "git_commit", "track"):
-        assert key in row, key
-    assert row["dataset_sha256"] == toy.sha256()
-    assert row["params"]["n_init"] == 10
-    assert row["track"] == "given-k"
-    assert row["versions"]["numpy"] == np.__version__
-    json.dumps(row)
+    for key in ("dataset_sha256", "ari", "ari_episode", "nmi", "k_estimated", "k_true",
+                "time_s", "peak_memory_mb", "labels_sha256", "timestamp"):
+        assert getattr(row, key) is not None, key
+    assert row.dataset_sha256 == toy.sha256()
+    assert row.params["n_init"] == 10
+    assert row.track == "given-k"
+    assert row.versions["numpy"] == np.__version__
+    assert ResultRow.from_dict(json.loads(json.dumps(row.to_dict()))) == row
 
 
 def test_unlabelled_dataset_fails_cleanly(toy):
     unlabelled = toy.with_labels(np.full(toy.n_episodes, -1))
     row = evaluate("kmeans-taat", unlabelled)
-    assert row["status"] == "failed" and "ground-truth labels" in row["error"]
+    assert row.status == "failed" and "ground-truth labels" in row.error
 
 
 def test_float_integral_labels_are_accepted(toy):
@@ -106,4 +106,4 @@ def test_float_integral_labels_are_accepted(toy):
             return data.labels.astype(float)
 
     row = evaluate(FloatLabels, toy)
-    assert row["status"] == "ok" and row["ari"] == 1.0
+    assert row.status == "ok" and row.ari == 1.0

@@ -15,13 +15,12 @@ import numpy as np
 import pytest
 
 from mbbench import storage
-from mbbench.datasets import confirm, manifest
-from mbbench.datasets.confirm import CONFIRM_SEED
-from mbbench.datasets.pipeline import Generation, generate
-from mbbench.datasets.policy_io import file_sha256
-from mbbench.datasets.train import TrainJob, read_progress, train_seed
-from mbbench.datasets.variants import IMBALANCED_SHARES
-from mbbench.tasks import VARIANTS, dataset_id
+from mbbench.generate import confirm, manifest
+from mbbench.generate.pipeline import Generation, generate
+from mbbench.generate.policy_io import file_sha256
+from mbbench.generate.train import TrainJob, read_progress, train_seed
+from mbbench.generate.variants import IMBALANCED_SHARES
+from mbbench.tasks import CONFIRM_SEED, VARIANTS, dataset_id
 
 pytestmark = pytest.mark.slow
 
@@ -145,7 +144,7 @@ def test_zoo_round_trip_and_tampered_policies(hopper_smoke, tmp_path):
 
 def test_killed_training_resumes_from_its_last_checkpoint(tmp_path):
     directory = tmp_path / "seed-0"
-    code = ("from mbbench.datasets.train import TrainJob, train_seed; "
+    code = ("from mbbench.generate.train import TrainJob, train_seed; "
             f"train_seed(TrainJob('hopper', 'smoke', 0, {str(directory)!r}))")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from mbbench import storage
-from mbbench.datasets import manifest
-from mbbench.datasets.pipeline import Generation, generate, generation_tasks
-from mbbench.datasets.rollout import run_episodes
-from mbbench.datasets.select import SLOTS, Checkpoint, format_selection, select_policies
-from mbbench.datasets.zoo import selection_from_zoo
 from mbbench.errors import MbbenchError
+from mbbench.generate import manifest
+from mbbench.generate.pipeline import Generation, generate, generation_tasks
+from mbbench.generate.rollout import run_episodes
+from mbbench.generate.selection import SLOTS, Checkpoint, format_selection, select_policies
+from mbbench.generate.zoo import selection_from_zoo
 from mbbench.tasks import TASKS, Task, get_task
 
 HOPPER = get_task("hopper")
@@ -121,7 +121,7 @@ def test_tier_floor_is_the_reference_or_the_untrained_return():
     """Ant grades walking from the untrained (standing) return; the others use the reference."""
     import dataclasses
 
-    from mbbench.datasets.select import tier_floor
+    from mbbench.generate.selection import tier_floor
 
     # Ant-like runs: every checkpoint stands or walks (990-1,700), none falls
     standing = [Checkpoint(c.seed, c.step, 990.0 + c.seed + c.return_mean, 1.0, c.weights,
@@ -220,8 +220,8 @@ def test_manifest_verify_reports_ok_mismatch_missing_and_unreadable(datasets_roo
 def test_the_paper_preset_algorithms_train_checkpoint_and_export(algorithm, tmp_path,
                                                                   override_recipe):
     """The off-policy path (replay buffer in the resume files, tanh-scaled actors), tiny budget."""
-    from mbbench.datasets.policy_io import load_policy
-    from mbbench.datasets.train import TrainJob, train_seed
+    from mbbench.generate.policy_io import load_policy
+    from mbbench.generate.train import TrainJob, train_seed
 
     override_recipe("hopper", "paper", algorithm=algorithm, train_steps=200,
                     checkpoint_every=100, eval_episodes=1,
@@ -242,10 +242,10 @@ def test_normalised_training_resumes_with_its_observation_statistics(tmp_path, m
     statistics of its own step."""
     import torch
 
-    from mbbench.datasets import train
-    from mbbench.datasets.train import TrainJob, train_seed
+    from mbbench.generate import train
+    from mbbench.generate.train import TrainJob, train_seed
 
-    recipe = override_recipe("hopper", "smoke", eval_episodes=1, normalise=True)
+    recipe = override_recipe("hopper", "smoke", eval_episodes=1, vecnormalize=True)
     evaluate, calls = train.evaluate_policy, []
 
     def interrupted_at_the_third_checkpoint(*args):

@@ -2,7 +2,8 @@ import re
 
 import pytest
 
-from mbbench.benchmark.run import run_benchmark
+from mbbench.benchmark.campaign import run_benchmark
+from mbbench.benchmark.rows import ResultRow
 from mbbench.cli import main
 from mbbench.errors import MbbenchError
 from mbbench.leaderboard import load_rows, render_markdown
@@ -55,11 +56,11 @@ def test_domain_averages_appear_with_several_datasets(tmp_path):
     rows = []
     for task, domain_value in [("hopper", 0.9), ("walker2d", 0.7), ("door", 0.5)]:
         for seed in (0, 1):
-            rows.append({"method": "kmeans-taat", "params": {}, "track": "given-k",
-                         "dataset": f"mbbench/{task}/standard-mixed-v0", "task": task,
-                         "preset": "standard", "variant": "mixed", "seed": seed,
-                         "status": "ok", "ari": domain_value, "ari_episode": domain_value,
-                         "nmi": 1.0, "k_estimated": 6, "k_true": 6, "time_s": 1.0})
+            rows.append(ResultRow(method="kmeans-taat", track="given-k",
+                                  dataset=f"mbbench/{task}/standard-mixed-v0", task=task,
+                                  preset="standard", variant="mixed", seed=seed, status="ok",
+                                  ari=domain_value, ari_episode=domain_value, nmi=1.0,
+                                  k_estimated=6, k_true=6, time_s=1.0))
     text = render_markdown(rows, figure=None)
     assert "| **locomotion average** | **0.800** |" in text
     assert "| **overall average** | **0.700** |" in text

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 from sklearn.metrics import adjusted_rand_score
 
-from mbbench.benchmark.metrics import adjusted_rand_index, majority_vote, score_labels
 from mbbench.data import Trajectories
+from mbbench.metrics import adjusted_rand_index, majority_vote, score_labels
 from tests.conftest import make_arrays
 
 
@@ -48,7 +48,7 @@ def test_score_labels_per_episode_and_per_step_agree(toy):
 def test_nmi_matches_sklearn_weighted_and_not(seed):
     from sklearn.metrics import normalized_mutual_info_score
 
-    from mbbench.benchmark.metrics import normalised_mutual_information
+    from mbbench.metrics import normalised_mutual_information
 
     rng = np.random.default_rng(seed)
     a, b, w = rng.integers(0, 3, 40), rng.integers(0, 4, 40), rng.integers(1, 6, 40)

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 import torch
 
-from mbbench.datasets.policy_io import export_sb3_policy, file_sha256, load_policy
 from mbbench.errors import MbbenchError
+from mbbench.generate.policy_io import export_sb3_policy, file_sha256, load_policy
 
 
 def _model(algorithm):

@@ -52,21 +52,22 @@ def test_entry_point_methods_are_discovered(monkeypatch):
         def load(self):
             raise ImportError("no module other_pkg")
 
-    monkeypatch.setattr(registry, "_loaded", False)
     monkeypatch.setattr(registry, "entry_points",
                         lambda group: [FakeEntryPoint(), BrokenEntryPoint()])
+    registry.rediscover()
     assert "ep-method" in available_methods()
     rows = {r["name"]: r for r in registry.describe_methods()}
     assert rows["ep-method"]["source"] == "entry point other_pkg.mod:FromPlugin"
-    assert "failed to load" in registry._SOURCES["ep-broken"]
+    assert "no module other_pkg" in registry.broken_plugins()["ep-broken"]
+    assert "ep-broken" not in available_methods()
 
 
 def test_coerce_params_types():
     cls = available_methods()["dbscan-taat"]
-    typed = coerce_params(cls, {"eps_max": "1.5", "n_eps": "5", "standardize": "true"})
-    assert typed == {"eps_max": 1.5, "n_eps": 5, "standardize": True}
+    typed = coerce_params(cls, {"eps_max": "1.5", "n_eps": "5", "standardise": "true"})
+    assert typed == {"eps_max": 1.5, "n_eps": 5, "standardise": True}
     with pytest.raises(MbbenchError, match="expected a bool"):
-        coerce_params(cls, {"standardize": "maybe"})
+        coerce_params(cls, {"standardise": "maybe"})
     hd = available_methods()["hdbscan-taat"]
     assert coerce_params(hd, {"min_samples": "4"}) == {"min_samples": 4}
     assert coerce_params(hd, {"min_samples": "none"}) == {"min_samples": None}
@@ -85,7 +86,7 @@ def test_readme_custom_method_example_works(toy):
     namespace: dict = {}
     exec(compile(code, "README-example", "exec"), namespace)
     row = evaluate("my-taat-ward", toy)
-    assert row["status"] == "ok" and row["ari"] > 0.95
+    assert row.status == "ok" and row.ari > 0.95
 
 
 def _pytest(args, cwd):

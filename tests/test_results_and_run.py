@@ -4,8 +4,9 @@ import sys
 
 import pytest
 
+from mbbench.benchmark.campaign import run_benchmark
 from mbbench.benchmark.results import ResultStore
-from mbbench.benchmark.run import run_benchmark
+from mbbench.benchmark.rows import ResultRow
 from mbbench.cli import main
 from mbbench.errors import MbbenchError
 
@@ -28,7 +29,7 @@ def test_rerun_skips_done_rows_unless_forced(tmp_path):
     results = tmp_path / "r.jsonl"
     run_benchmark(["kmeans-taat"], ["toy"], [0, 1], results=results, progress=False)
     rows = run_benchmark(["kmeans-taat"], ["toy"], [0, 1, 2], results=results, progress=False)
-    assert sorted(bool(r.get("cached")) for r in rows) == [False, True, True]
+    assert sorted(bool(r.cached) for r in rows) == [False, True, True]
     assert len(ResultStore(results).read()) == 3
     run_benchmark(["kmeans-taat"], ["toy"], [0], results=results, force=True, progress=False)
     assert len(ResultStore(results).read()) == 4
@@ -39,22 +40,29 @@ def test_params_change_the_key(tmp_path):
     run_benchmark(["kmeans-taat"], ["toy"], results=results, progress=False)
     rows = run_benchmark(["kmeans-taat"], ["toy"], params={"kmeans-taat": {"n_init": 2}},
                          results=results, progress=False)
-    assert not rows[0].get("cached") and rows[0]["params"]["n_init"] == 2
+    assert not rows[0].cached and rows[0].params["n_init"] == 2
 
 
 def test_store_tolerates_interrupted_last_line_and_rejects_corruption(tmp_path):
     path = tmp_path / "r.jsonl"
     store = ResultStore(path)
-    store.append({"method": "a", "seed": 0, "status": "ok"})
+    store.append(ResultRow(method="a", dataset="toy", seed=0, status="ok"))
     with open(path, "a") as handle:
         handle.write('{"method": "b", "se')
     with pytest.warns(UserWarning, match="incomplete last line"):
-        assert [r["method"] for r in store.read()] == ["a"]
-    store.append({"method": "c", "seed": 0, "status": "ok"})
+        assert [r.method for r in store.read()] == ["a"]
+    store.append(ResultRow(method="c", dataset="toy", seed=0, status="ok"))
     path.write_text(path.read_text().replace('{"method": "b", "se\n', ""))
-    assert [r["method"] for r in store.read()] == ["a", "c"]
-    path.write_text('{"method": "a"}\nnot json\n{"method": "c"}\n')
+    assert [r.method for r in store.read()] == ["a", "c"]
+    good = path.read_text().splitlines()[0]
+    path.write_text(good + '\nnot json\n' + good + '\n')
     with pytest.raises(MbbenchError, match="line 2 is not valid JSON"):
+        store.read()
+    path.write_text(good.replace('"schema": 2', '"schema": 1') + "\n")
+    with pytest.raises(MbbenchError, match="line 1: row schema 1, expected 2"):
+        store.read()
+    path.write_text(good.replace('"seed": 0', '"sead": 0') + "\n")
+    with pytest.raises(MbbenchError, match="unknown field.*sead"):
         store.read()
 
 
@@ -76,10 +84,10 @@ def test_cli_param_scoping(tmp_path, capsys):
     assert main(["run", "--method", "kmeans-taat,gmm-bic-taat", "--dataset", "toy", "--quiet",
                  "--param", "kmeans-taat:n_init=3", "--param", "feature=mean",
                  "--results", str(results)]) == 0
-    rows = {r["method"]: r for r in ResultStore(results).read()}
-    assert rows["kmeans-taat"]["params"]["n_init"] == 3
-    assert rows["gmm-bic-taat"]["params"]["n_init"] == 3 - 0  # its own default is 3 as well
-    assert rows["gmm-bic-taat"]["params"]["feature"] == "mean"
+    rows = {r.method: r for r in ResultStore(results).read()}
+    assert rows["kmeans-taat"].params["n_init"] == 3
+    assert rows["gmm-bic-taat"].params["n_init"] == 3 - 0  # its own default is 3 as well
+    assert rows["gmm-bic-taat"].params["feature"] == "mean"
 
 
 def test_cli_methods_lists_tracks_and_params(capsys):
@@ -93,7 +101,7 @@ def test_cli_methods_lists_tracks_and_params(capsys):
 def test_ray_backend_without_ray_is_a_clear_error(monkeypatch):
     import builtins
 
-    from mbbench.benchmark.runner import run_parallel
+    from mbbench.parallel import run_parallel
 
     real_import = builtins.__import__
 

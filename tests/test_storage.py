@@ -77,7 +77,7 @@ def test_killed_writer_leaves_nothing_that_reads_as_complete(datasets_root):
         import os
         os.environ["MINARI_DATASETS_PATH"] = {str(datasets_root)!r}
         from mbbench import storage
-        from mbbench.datasets.toy import ToyConfig, make_toy_dataset
+        from mbbench.generate.toy import ToyConfig, make_toy_dataset
         data = make_toy_dataset(ToyConfig(episodes_per_behaviour=1500, min_length=5,
                                           max_length=10))
         print("writing", flush=True)

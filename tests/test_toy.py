@@ -3,9 +3,9 @@ import pytest
 from sklearn.cluster import KMeans
 from sklearn.metrics import adjusted_rand_score
 
-from mbbench.datasets.toy import ToyConfig, behaviour_biases, make_toy_dataset
-from mbbench.datasets.variants import IMBALANCED_SHARES, add_noise, make_imbalanced
 from mbbench.errors import MbbenchError
+from mbbench.generate.toy import ToyConfig, behaviour_biases, make_toy_dataset
+from mbbench.generate.variants import IMBALANCED_SHARES, add_noise, make_imbalanced
 
 
 def test_labels_and_policy_table(toy):

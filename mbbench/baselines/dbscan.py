@@ -9,7 +9,9 @@ method does not have, so the default picks the grid point with the highest inter
 computed on a fixed random subsample of at most ``silhouette_samples`` points; grid points that
 give fewer than 2 clusters score -1 (if none gives 2, the one with the least noise wins). The
 paper's own choice is available as ``selection="oracle"``, which maximises the transition-level
-ARI against the ground truth: an oracle, reported on its own marked track.
+ARI against the ground truth: an oracle, reported on its own marked track. The ground truth
+reaches it only through ``fit_predict``'s explicit ``ground_truth`` argument, which the evaluator
+passes because :attr:`uses_ground_truth` says so; the method never reads the dataset's labels.
 
 DBSCAN's noise points (label -1) are returned as one extra cluster.
 The neighbourhood graph is computed once at the largest eps and reused by all 400 fits.
@@ -22,11 +24,11 @@ from sklearn.cluster import DBSCAN
 from sklearn.metrics import silhouette_score
 from sklearn.neighbors import NearestNeighbors
 
-from mbbench.benchmark.metrics import adjusted_rand_index
 from mbbench.errors import MbbenchError
-from mbbench.features import taat_features
+from mbbench.features import TAAT_KINDS, taat_features
 from mbbench.methods.base import ClusteringMethod
-from mbbench.methods.registry import register_method
+from mbbench.methods.constraints import Interval, OfType, Options
+from mbbench.metrics import adjusted_rand_index
 
 
 def noise_as_cluster(labels: np.ndarray) -> np.ndarray:
@@ -36,33 +38,64 @@ def noise_as_cluster(labels: np.ndarray) -> np.ndarray:
     return labels
 
 
-@register_method
 class DBSCANTAAT(ClusteringMethod):
-    """DBSCAN on TAAT, eps and min_samples chosen from the paper's 400-point grid."""
+    """DBSCAN on TAAT, eps and min_samples chosen from the paper's 400-point grid.
+
+    Parameters
+    ----------
+    eps_min, eps_max : float
+        Smallest and largest neighbourhood radius of the grid (paper: 0.1 and 2).
+    n_eps : int
+        Evenly spaced radii (paper: 20).
+    min_samples_max : int
+        min_samples runs 1..this (paper: 20).
+    selection : str
+        "silhouette" (label-free, the default) or "oracle" (the paper's: the grid point with
+        the best ARI against ``ground_truth``; the oracle track).
+    silhouette_samples : int
+        Subsample size of the internal score.
+    standardise : bool
+        Standardise TAAT before DBSCAN.
+    feature : str
+        TAAT kind (mean, geomean, std-l1).
+    """
 
     name = "dbscan-taat"
     needs_k = False
+    parameter_constraints = {
+        "eps_min": [Interval(float, 0, closed="neither")],
+        "eps_max": [Interval(float, 0, closed="neither")],
+        "n_eps": [Interval(int, 1)],
+        "min_samples_max": [Interval(int, 1)],
+        "selection": [Options(("silhouette", "oracle"))],
+        "silhouette_samples": [Interval(int, 2)],
+        "standardise": [OfType(bool)],
+        "feature": [Options(TAAT_KINDS)],
+    }
 
     def __init__(self, eps_min: float = 0.1, eps_max: float = 2.0, n_eps: int = 20,
                  min_samples_max: int = 20, selection: str = "silhouette",
-                 silhouette_samples: int = 1000, standardize: bool = False,
+                 silhouette_samples: int = 1000, standardise: bool = False,
                  feature: str = "mean"):
-        self.eps_min = eps_min  # smallest neighbourhood radius of the grid (paper: 0.1)
-        self.eps_max = eps_max  # largest neighbourhood radius of the grid (paper: 2)
-        self.n_eps = n_eps  # evenly spaced radii (paper: 20)
-        self.min_samples_max = min_samples_max  # min_samples runs 1..this (paper: 20)
-        self.selection = selection  # "silhouette" (label-free) or "oracle" (ground-truth ARI)
-        self.silhouette_samples = silhouette_samples  # subsample size of the internal score
-        self.standardize = standardize  # standardise TAAT before DBSCAN
-        self.feature = feature  # TAAT kind
+        self.eps_min = eps_min
+        self.eps_max = eps_max
+        self.n_eps = n_eps
+        self.min_samples_max = min_samples_max
+        self.selection = selection
+        self.silhouette_samples = silhouette_samples
+        self.standardise = standardise
+        self.feature = feature
 
-    def fit_predict(self, data, n_clusters=None, seed=0):
-        if self.selection not in ("silhouette", "oracle"):
-            raise MbbenchError(f"dbscan-taat: selection must be silhouette or oracle, "
-                               f"got {self.selection!r}")
-        if self.selection == "oracle" and not data.has_labels:
-            raise MbbenchError("dbscan-taat: selection=oracle needs ground-truth labels")
-        features = taat_features(data, self.feature, self.standardize)
+    @property
+    def uses_ground_truth(self) -> bool:
+        return self.selection == "oracle"
+
+    def fit_predict(self, data, n_clusters=None, seed=0, ground_truth=None):
+        self.validate_params()
+        if self.uses_ground_truth and ground_truth is None:
+            raise MbbenchError("dbscan-taat: selection=oracle needs ground_truth= (the "
+                               "per-episode true labels; the evaluator passes them)")
+        features = taat_features(data, self.feature, self.standardise)
         graph = NearestNeighbors(radius=self.eps_max).fit(features).radius_neighbors_graph(
             features, mode="distance", sort_results=True
         )
@@ -77,14 +110,14 @@ class DBSCANTAAT(ClusteringMethod):
                 ).labels_
                 key = labels.tobytes()
                 if key not in cache:
-                    cache[key] = self._score(features, labels, sample, data)
+                    cache[key] = self._score(features, labels, sample, data, ground_truth)
                 if cache[key] > best_score:
                     best_score, best_labels = cache[key], labels
         return noise_as_cluster(best_labels)
 
-    def _score(self, features, labels, sample, data) -> float:
-        if self.selection == "oracle":
-            return adjusted_rand_index(data.labels, noise_as_cluster(labels),
+    def _score(self, features, labels, sample, data, ground_truth) -> float:
+        if self.uses_ground_truth:
+            return adjusted_rand_index(ground_truth, noise_as_cluster(labels),
                                        weights=data.episode_lengths)
         clustered = labels >= 0
         coverage = clustered.mean()

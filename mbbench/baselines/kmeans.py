@@ -13,9 +13,9 @@ from sklearn.cluster import KMeans
 
 from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
-from mbbench.features import standardise, taat
+from mbbench.features import TAAT_KINDS, standardise, taat
 from mbbench.methods.base import ClusteringMethod
-from mbbench.methods.registry import register_method
+from mbbench.methods.constraints import Interval, OfType, Options
 
 
 def kmeans_labels(
@@ -33,15 +33,30 @@ def kmeans_labels(
 
 
 class _KMeansBaseline(ClusteringMethod):
-    """K-means on a feature matrix that subclasses define."""
+    """K-means on a feature matrix that subclasses define.
+
+    Parameters
+    ----------
+    n_init : int
+        K-means restarts; the best inertia wins.
+    max_fit_samples : int
+        Rows used to fit the centroids; every row is then assigned to its nearest one.
+    standardise : bool
+        Zero-mean, unit-variance features before K-means.
+    """
 
     needs_k = True
+    parameter_constraints = {
+        "n_init": [Interval(int, 1)],
+        "max_fit_samples": [Interval(int, 1)],
+        "standardise": [OfType(bool)],
+    }
 
     def __init__(self, n_init: int = 10, max_fit_samples: int = 100_000,
-                 standardize: bool = False):
-        self.n_init = n_init  # K-means restarts; the best inertia wins
-        self.max_fit_samples = max_fit_samples  # rows used to fit the centroids
-        self.standardize = standardize  # zero-mean unit-variance features before K-means
+                 standardise: bool = False):
+        self.n_init = n_init
+        self.max_fit_samples = max_fit_samples
+        self.standardise = standardise
 
     def features(self, data: Trajectories) -> np.ndarray:
         raise NotImplementedError
@@ -49,15 +64,18 @@ class _KMeansBaseline(ClusteringMethod):
     def fit_predict(self, data, n_clusters=None, seed=0):
         if n_clusters is None or n_clusters < 1:
             raise MbbenchError(f"{self.name} needs n_clusters >= 1 (given-K track)")
+        self.validate_params()
         features = self.features(data)
-        if self.standardize:
+        if self.standardise:
             features = standardise(features)
         return kmeans_labels(features, n_clusters, seed, self.n_init, self.max_fit_samples)
 
 
-@register_method
 class KMeansActions(_KMeansBaseline):
-    """K-means on every action (paper's "KM + a"); labels per transition."""
+    """K-means on every action (paper's "KM + a"); labels per transition.
+
+    Parameters: as :class:`_KMeansBaseline` (``n_init``, ``max_fit_samples``, ``standardise``).
+    """
 
     name = "kmeans-actions"
 
@@ -65,19 +83,19 @@ class KMeansActions(_KMeansBaseline):
         return data.actions
 
 
-@register_method
 class KMeansTransitions(_KMeansBaseline):
     """K-means on concatenated (s, a, s', r) (paper's "KM + (s,a,s',r)"); per transition.
 
-    Standardised by default: states, actions and rewards have unrelated units, and without it
-    the largest-valued state dimensions decide the clusters alone.
+    Parameters: as :class:`_KMeansBaseline`, but ``standardise`` defaults to True: states,
+    actions and rewards have unrelated units, and without it the largest-valued state
+    dimensions decide the clusters alone.
     """
 
     name = "kmeans-transitions"
 
     def __init__(self, n_init: int = 10, max_fit_samples: int = 100_000,
-                 standardize: bool = True):
-        super().__init__(n_init, max_fit_samples, standardize)
+                 standardise: bool = True):
+        super().__init__(n_init, max_fit_samples, standardise)
 
     def features(self, data):
         return np.concatenate(
@@ -86,16 +104,23 @@ class KMeansTransitions(_KMeansBaseline):
         )
 
 
-@register_method
 class KMeansTAAT(_KMeansBaseline):
-    """K-means on each trajectory's mean action, TAAT (paper's "KM + TAAT"); per episode."""
+    """K-means on each trajectory's mean action, TAAT (paper's "KM + TAAT"); per episode.
+
+    Parameters: as :class:`_KMeansBaseline`, and
+
+    feature : str
+        TAAT kind: ``mean`` (eq. 3), ``geomean`` (appendix G) or ``std-l1`` (public code).
+    """
 
     name = "kmeans-taat"
+    parameter_constraints = {**_KMeansBaseline.parameter_constraints,
+                             "feature": [Options(TAAT_KINDS)]}
 
     def __init__(self, n_init: int = 10, max_fit_samples: int = 100_000,
-                 standardize: bool = False, feature: str = "mean"):
-        super().__init__(n_init, max_fit_samples, standardize)
-        self.feature = feature  # TAAT kind: mean (eq. 3), geomean (appendix G) or std-l1
+                 standardise: bool = False, feature: str = "mean"):
+        super().__init__(n_init, max_fit_samples, standardise)
+        self.feature = feature
 
     def features(self, data):
         return taat(data, self.feature)

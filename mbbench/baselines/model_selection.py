@@ -10,31 +10,59 @@ from sklearn.cluster import HDBSCAN
 from sklearn.mixture import GaussianMixture
 
 from mbbench.baselines.dbscan import noise_as_cluster
-from mbbench.features import taat_features
+from mbbench.features import TAAT_KINDS, taat_features
 from mbbench.methods.base import ClusteringMethod
-from mbbench.methods.registry import register_method
+from mbbench.methods.constraints import NONE, Interval, OfType, Options
+
+_TAAT_CONSTRAINTS = {"standardise": [OfType(bool)], "feature": [Options(TAAT_KINDS)]}
 
 
-@register_method
 class GMMBICTAAT(ClusteringMethod):
-    """Gaussian mixture on TAAT, K in 1..max_k chosen by the lowest BIC."""
+    """Gaussian mixture on TAAT, K in 1..max_k chosen by the lowest BIC.
+
+    Parameters
+    ----------
+    max_k : int
+        Largest number of components tried.
+    covariance_type : str
+        scikit-learn's covariance type; "diag" keeps BIC's penalty sane in 20+ dimensions.
+    n_init : int
+        EM restarts per K.
+    min_points_per_component : int
+        K is at most n_episodes / this.
+    variance_floor : float
+        Variance added to every component, as a share of the mean feature variance.
+    standardise : bool
+        Standardise TAAT first.
+    feature : str
+        TAAT kind (mean, geomean, std-l1).
+    """
 
     name = "gmm-bic-taat"
     needs_k = False
+    parameter_constraints = {
+        "max_k": [Interval(int, 1)],
+        "covariance_type": [Options(("full", "tied", "diag", "spherical"))],
+        "n_init": [Interval(int, 1)],
+        "min_points_per_component": [Interval(int, 1)],
+        "variance_floor": [Interval(float, 0)],
+        **_TAAT_CONSTRAINTS,
+    }
 
     def __init__(self, max_k: int = 12, covariance_type: str = "diag", n_init: int = 3,
                  min_points_per_component: int = 5, variance_floor: float = 1e-2,
-                 standardize: bool = False, feature: str = "mean"):
-        self.max_k = max_k  # largest number of components tried
-        self.covariance_type = covariance_type  # "diag" keeps BIC's penalty sane in 20+ dims
-        self.n_init = n_init  # EM restarts per K
-        self.min_points_per_component = min_points_per_component  # K <= n / this
-        self.variance_floor = variance_floor  # added variance, as a share of the mean variance
-        self.standardize = standardize  # standardise TAAT first
-        self.feature = feature  # TAAT kind
+                 standardise: bool = False, feature: str = "mean"):
+        self.max_k = max_k
+        self.covariance_type = covariance_type
+        self.n_init = n_init
+        self.min_points_per_component = min_points_per_component
+        self.variance_floor = variance_floor
+        self.standardise = standardise
+        self.feature = feature
 
     def fit_predict(self, data, n_clusters=None, seed=0):
-        features = taat_features(data, self.feature, self.standardize)
+        self.validate_params()
+        features = taat_features(data, self.feature, self.standardise)
         n = features.shape[0]
         if n < 2:
             return np.zeros(n, dtype=np.int64)
@@ -53,24 +81,44 @@ class GMMBICTAAT(ClusteringMethod):
         return best_model.predict(features)
 
 
-@register_method
 class HDBSCANTAAT(ClusteringMethod):
-    """HDBSCAN on TAAT (scikit-learn's); noise points are returned as one extra cluster."""
+    """HDBSCAN on TAAT (scikit-learn's); noise points are returned as one extra cluster.
+
+    Parameters
+    ----------
+    min_cluster_share : float
+        Smallest cluster, as a share of the episodes...
+    min_cluster_floor : int
+        ...but never fewer episodes than this.
+    min_samples : int or None
+        Density smoothing; None means min_cluster_size.
+    standardise : bool
+        Standardise TAAT first.
+    feature : str
+        TAAT kind (mean, geomean, std-l1).
+    """
 
     name = "hdbscan-taat"
     needs_k = False
+    parameter_constraints = {
+        "min_cluster_share": [Interval(float, 0, 1, closed="right")],
+        "min_cluster_floor": [Interval(int, 1)],
+        "min_samples": [Interval(int, 1), NONE],
+        **_TAAT_CONSTRAINTS,
+    }
 
     def __init__(self, min_cluster_share: float = 0.02, min_cluster_floor: int = 5,
-                 min_samples: int | None = None, standardize: bool = False,
+                 min_samples: int | None = None, standardise: bool = False,
                  feature: str = "mean"):
-        self.min_cluster_share = min_cluster_share  # smallest cluster, as a share of episodes
-        self.min_cluster_floor = min_cluster_floor  # ...but never fewer episodes than this
-        self.min_samples = min_samples  # density smoothing; None = min_cluster_size
-        self.standardize = standardize  # standardise TAAT first
-        self.feature = feature  # TAAT kind
+        self.min_cluster_share = min_cluster_share
+        self.min_cluster_floor = min_cluster_floor
+        self.min_samples = min_samples
+        self.standardise = standardise
+        self.feature = feature
 
     def fit_predict(self, data, n_clusters=None, seed=0):
-        features = taat_features(data, self.feature, self.standardize)
+        self.validate_params()
+        features = taat_features(data, self.feature, self.standardise)
         n = features.shape[0]
         size = max(round(self.min_cluster_share * n), self.min_cluster_floor, 2)
         if n < size:  # too few episodes to form two clusters: one cluster

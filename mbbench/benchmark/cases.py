@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from mbbench.benchmark.run import run_benchmark, split_params
+from mbbench.benchmark.campaign import run_benchmark, split_params
 from mbbench.methods.base import parse_param_list
 from mbbench.methods.registry import get_method
 
@@ -18,6 +18,6 @@ def test_benchmark_case(mbbench_case, request):
     (row,) = run_benchmark([method], [dataset], [seed], params,
                            results=config.getoption("--mbbench-results"),
                            time_limit=config.getoption("--mbbench-time-limit"), progress=False)
-    assert row["status"] == "ok", row["error"]
-    print(f"{method} on {dataset} seed {seed}: ARI {row['ari']:.3f}, "
-          f"K {row['k_estimated']}/{row['k_true']}, {row['time_s']:.2f} s")
+    assert row.status == "ok", row.error
+    print(f"{method} on {dataset} seed {seed}: ARI {row.ari:.3f}, "
+          f"K {row.k_estimated}/{row.k_true}, {row.time_s:.2f} s")

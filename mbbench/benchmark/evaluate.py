@@ -1,34 +1,43 @@
 """The evaluator: run one method on one dataset with one seed and score it.
 
 Whatever the method does (raise, return labels of the wrong length or dtype, NaN, overrun its
-time limit) the evaluator returns a result row; a failed row has ``status = "failed"`` and the
-reason in ``error``, so one bad method never stops a run.
+time limit) the evaluator returns a :class:`ResultRow`; a failed row has ``status = "failed"``
+and the reason in ``error``, so one bad method never stops a run. :func:`measure` also returns
+the validated labels, which the campaign keeps beside the results store.
 """
 
 from __future__ import annotations
 
 import contextlib
 import functools
-import json
 import time
 import traceback
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from mbbench import catalog
+from mbbench.benchmark.labels import labels_sha256
 from mbbench.benchmark.limits import PeakMemory, TimeLimitExceeded, time_limit
-from mbbench.benchmark.metrics import score_labels
-from mbbench.benchmark.provenance import git_commit, package_versions
+from mbbench.benchmark.rows import ResultRow
 from mbbench.data import CANONICAL_ORDER, Trajectories
 from mbbench.errors import MbbenchError
 from mbbench.methods.base import ClusteringMethod
 from mbbench.methods.registry import get_method
+from mbbench.metrics import score_labels
+from mbbench.provenance import git_commit, package_versions
 
 MethodSpec = str | type[ClusteringMethod] | ClusteringMethod
+
+
+class Outcome(NamedTuple):
+    """A result row and the labels it scored (None for a failed row)."""
+
+    row: ResultRow
+    labels: np.ndarray | None
 
 
 class InvalidLabels(Exception):
@@ -77,24 +86,40 @@ def evaluate(
     seed: int = 0,
     params: dict[str, Any] | None = None,
     time_limit_s: float | None = None,
-) -> dict[str, Any]:
+) -> ResultRow:
     """Run ``method`` on ``data`` with ``seed`` and return its result row.
 
     ``method`` is a registered name, a :class:`ClusteringMethod` subclass (instantiated with
     ``params``) or an instance. ``data`` is a :class:`Trajectories` or a dataset name.
     """
+    return measure(method, data, seed, params, time_limit_s).row
+
+
+def measure(
+    method: MethodSpec,
+    data: Trajectories | str,
+    seed: int = 0,
+    params: dict[str, Any] | None = None,
+    time_limit_s: float | None = None,
+) -> Outcome:
+    """:func:`evaluate`, also returning the labels the row was scored from."""
     if isinstance(data, str):
         data = _load_cached(catalog.canonical_id(data))
     instance = _instantiate(method, params)
     row = _base_row(instance, data, seed)
     if not data.has_labels:
         return _failed(row, "dataset has no ground-truth labels on every episode")
+    try:
+        instance.validate_params()
+    except MbbenchError as exc:
+        return _failed(row, f"bad hyperparameters: {exc}")
     n_clusters = data.n_behaviours if instance.needs_k else None
+    truth = {"ground_truth": data.labels} if instance.uses_ground_truth else {}
     memory = PeakMemory()
     start = time.perf_counter()
     try:
         with memory, time_limit(time_limit_s), _read_only(data) as frozen:
-            raw = instance.fit_predict(frozen, n_clusters=n_clusters, seed=seed)
+            raw = instance.fit_predict(frozen, n_clusters=n_clusters, seed=seed, **truth)
         elapsed = time.perf_counter() - start
         labels = validate_labels(raw, data)
     except TimeLimitExceeded as exc:
@@ -105,37 +130,31 @@ def evaluate(
         return _failed(row, f"raised {_describe(exc)}", time.perf_counter() - start)
     if time_limit_s is not None and elapsed > time_limit_s:
         return _failed(row, f"exceeded the time limit of {time_limit_s:g} s", elapsed)
-    row.update(score_labels(data, labels))
-    row.update(
-        status="ok",
-        label_level="episode" if labels.shape[0] == data.n_episodes else "transition",
-        time_s=elapsed,
-        peak_memory_mb=memory.mb,
-    )
-    return row
+    apply_scores(row, data, labels)
+    row.status = "ok"
+    row.time_s = elapsed
+    row.peak_memory_mb = memory.mb
+    return Outcome(row, labels)
 
 
-def run_job(job: Job) -> dict[str, Any]:
+def apply_scores(row: ResultRow, data: Trajectories, labels: np.ndarray) -> None:
+    """Fill ``row``'s scores from ``labels`` (validated) on ``data``: used by runs and rescore."""
+    for name, value in score_labels(data, labels).items():
+        setattr(row, name, value)
+    row.label_level = "episode" if labels.shape[0] == data.n_episodes else "transition"
+    row.labels_sha256 = labels_sha256(labels)
+
+
+def run_job(job: Job) -> Outcome:
     """Evaluate one job (the unit of work the runner fans out)."""
     try:
         data = _load_cached(catalog.canonical_id(job.dataset))
     except MbbenchError as exc:
-        return {
-            "method": job.method if isinstance(job.method, str) else job.method.name,
-            "params": job.params, "dataset": job.dataset, "seed": job.seed,
-            "status": "failed", "error": f"dataset: {exc}", **_provenance(),
-        }
-    return evaluate(job.method, data, job.seed, job.params, job.time_limit)
-
-
-def result_key(row: dict[str, Any]) -> tuple:
-    """Rows with the same key are the same measurement (a rerun replaces, never duplicates)."""
-    return (
-        row.get("method"),
-        json.dumps(row.get("params", {}), sort_keys=True, default=str),
-        row.get("dataset_sha256") or row.get("dataset"),
-        row.get("seed"),
-    )
+        name = job.method if isinstance(job.method, str) else job.method.name
+        row = ResultRow(method=name, dataset=job.dataset, seed=job.seed, params=job.params,
+                        error=f"dataset: {exc}", **_provenance())
+        return Outcome(row, None)
+    return measure(job.method, data, job.seed, job.params, job.time_limit)
 
 
 # ---------------------------------------------------------------------- internals
@@ -180,27 +199,21 @@ def _provenance() -> dict[str, Any]:
     }
 
 
-def _base_row(method: ClusteringMethod, data: Trajectories, seed: int) -> dict[str, Any]:
+def _base_row(method: ClusteringMethod, data: Trajectories, seed: int) -> ResultRow:
     meta = data.metadata
-    return {
-        "method": method.name,
-        "params": method.get_params(),
-        "track": method.track,
-        "dataset": meta.get("id", "in-memory"),
-        "dataset_sha256": data.sha256(),
-        "task": meta.get("task"),
-        "preset": meta.get("preset"),
-        "variant": meta.get("variant"),
-        "seed": int(seed),
-        "status": "failed",
-        "error": None,
-        **_provenance(),
-    }
+    params = method.get_params()
+    runtime = {k: params.pop(k) for k in method.runtime_params if k in params}
+    return ResultRow(
+        method=method.name, params=params, runtime=runtime, track=method.track,
+        dataset=meta.get("id", "in-memory"), dataset_sha256=data.sha256(),
+        task=meta.get("task"), preset=meta.get("preset"), variant=meta.get("variant"),
+        seed=int(seed), **_provenance(),
+    )
 
 
-def _failed(row: dict[str, Any], reason: str, elapsed: float | None = None) -> dict[str, Any]:
-    row.update(status="failed", error=reason, time_s=elapsed)
-    return row
+def _failed(row: ResultRow, reason: str, elapsed: float | None = None) -> Outcome:
+    row.status, row.error, row.time_s = "failed", reason, elapsed
+    return Outcome(row, None)
 
 
 def _describe(exc: BaseException) -> str:

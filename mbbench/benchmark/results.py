@@ -3,7 +3,8 @@
 Each row is written with a single ``write`` of a complete line followed by flush and fsync, so
 an interrupted run loses at most the row being written. A final line without its newline (the
 trace of such an interruption) is ignored with a warning; a malformed line anywhere else is an
-error naming the file and line.
+error naming the file and line. Rows are :class:`~mbbench.benchmark.rows.ResultRow`; their
+labels live beside the file (:mod:`mbbench.benchmark.labels`).
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from mbbench.benchmark.evaluate import result_key
+from mbbench.atomic import write_text_atomic
+from mbbench.benchmark.rows import ResultRow
 from mbbench.errors import MbbenchError
 
 
@@ -25,7 +27,7 @@ class ResultStore:
     def __init__(self, path: str | os.PathLike):
         self.path = Path(path)
 
-    def read(self) -> list[dict[str, Any]]:
+    def read(self) -> list[ResultRow]:
         if not self.path.exists():
             return []
         text = self.path.read_text()
@@ -44,12 +46,12 @@ class ResultStore:
                 raise MbbenchError(f"{self.path}: line {number} is not valid JSON ({exc})") from exc
             if not isinstance(row, dict):
                 raise MbbenchError(f"{self.path}: line {number} is not a JSON object")
-            rows.append(row)
+            rows.append(ResultRow.from_dict(row, where=f"{self.path}: line {number}"))
         return rows
 
-    def append(self, row: dict[str, Any]) -> None:
+    def append(self, row: ResultRow) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        line = json.dumps(row, sort_keys=True, default=_jsonable) + "\n"
+        line = json.dumps(row.to_dict(), sort_keys=True, default=_jsonable) + "\n"
         needs_newline = False
         if self.path.exists() and self.path.stat().st_size > 0:
             with open(self.path, "rb") as handle:
@@ -60,16 +62,18 @@ class ResultStore:
             handle.flush()
             os.fsync(handle.fileno())
 
-    def completed_keys(self) -> set[tuple]:
-        """Keys of successful rows: a rerun skips these (failed ones are retried)."""
-        return {result_key(r) for r in self.read() if r.get("status") == "ok"}
+    def rewrite(self, rows: Iterable[ResultRow]) -> None:
+        """Replace the whole file with ``rows`` atomically (used by ``mbbench rescore``)."""
+        text = "".join(json.dumps(r.to_dict(), sort_keys=True, default=_jsonable) + "\n"
+                       for r in rows)
+        write_text_atomic(self.path, text)
 
 
-def latest_rows(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The last row of every key, in first-seen order."""
-    latest: dict[tuple, dict[str, Any]] = {}
+def latest_rows(rows: Iterable[ResultRow]) -> list[ResultRow]:
+    """The last row of every identity, in first-seen order."""
+    latest: dict[tuple, ResultRow] = {}
     for row in rows:
-        latest[result_key(row)] = row
+        latest[row.identity()] = row
     return list(latest.values())
 
 

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from mbbench.benchmark.evaluate import evaluate, validate_labels
-from mbbench.benchmark.metrics import adjusted_rand_index
-from mbbench.datasets.toy import ToyConfig, make_toy_dataset
+from mbbench.data import CANONICAL_ORDER as ARRAYS
+from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.methods.registry import get_method
+from mbbench.metrics import adjusted_rand_index
 
 SMALL = ToyConfig(n_behaviours=3, episodes_per_behaviour=12, min_length=20, max_length=40,
                   separation=0.5, seed=11)
@@ -22,8 +23,7 @@ def small():
 
 
 def _frozen(data):
-    for name in ("observations", "actions", "rewards", "next_observations", "terminations",
-                 "truncations", "episode_starts", "labels"):
+    for name in ARRAYS:
         getattr(data, name).flags.writeable = False
     return data
 
@@ -53,10 +53,23 @@ def test_deterministic_under_a_seed(method_name, small):
     np.testing.assert_array_equal(_run(method_name, small, seed=3), _run(method_name, small, 3))
 
 
-def test_does_not_need_writable_data(method_name, small):
-    """The dataset is read-only here (arrays are not writeable); a method must not modify it."""
+def test_does_not_modify_the_data(method_name, small):
+    """The arrays are read-only here; a method must neither need to write them nor work around
+    the flag: every array is bit-identical and still read-only after the run."""
+    before = {name: getattr(small, name).copy() for name in ARRAYS}
     _run(method_name, small)
-    assert not small.actions.flags.writeable
+    for name in ARRAYS:
+        array = getattr(small, name)
+        assert not array.flags.writeable, f"{name} was made writeable"
+        np.testing.assert_array_equal(array, before[name], err_msg=f"{name} was modified")
+
+
+def test_default_hyperparameters_meet_the_constraints(method_name):
+    cls = get_method(method_name)
+    cls().validate_params()
+    unknown = set(cls.parameter_constraints) - set(cls.param_defaults())
+    assert not unknown, f"constraints name no hyperparameter: {sorted(unknown)}"
+    assert set(cls.runtime_params) <= set(cls.param_defaults())
 
 
 @pytest.mark.parametrize("n_episodes", [1, 2])
@@ -93,5 +106,5 @@ def test_sensible_on_an_easy_toy_task(method_name):
 
 def test_evaluator_scores_its_output(method_name, small):
     row = evaluate(method_name, small, seed=0)
-    assert row["status"] == "ok", row["error"]
-    assert -1.0 <= row["ari"] <= 1.0 and row["k_true"] == small.n_behaviours
+    assert row.status == "ok", row.error
+    assert -1.0 <= row.ari <= 1.0 and row.k_true == small.n_behaviours

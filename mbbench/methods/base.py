@@ -14,24 +14,62 @@ import numpy as np
 
 from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
+from mbbench.methods.constraints import Constraint, validate_params
 
 
 class ClusteringMethod:
     """Base class of clustering methods.
 
-    Subclasses set ``name`` and ``needs_k`` and implement :meth:`fit_predict`, returning one
-    integer label per episode ([E]) or per transition ([N]). ``needs_k = True`` puts a method on
-    the "given K" track: the evaluator then passes the true number of behaviours as
-    ``n_clusters``. Methods must draw all randomness from ``seed`` and must not modify ``data``.
+    Subclasses set ``name`` and ``needs_k`` and implement :meth:`fit_predict`. ``needs_k =
+    True`` puts a method on the "given K" track: the evaluator then passes the true number of
+    behaviours as ``n_clusters``. Methods must draw all randomness from ``seed`` and must not
+    modify ``data``.
+
+    Optional class attributes:
+
+    * ``parameter_constraints``: ``{hyperparameter: [constraint, ...]}`` (see
+      :mod:`mbbench.methods.constraints`), checked by :meth:`validate_params` before any work.
+    * ``runtime_params``: names of hyperparameters that cannot change the labels (an output
+      folder, a device). Result rows keep them apart, out of the measurement's identity.
     """
 
     name: ClassVar[str] = ""
     needs_k: ClassVar[bool] = False
+    parameter_constraints: ClassVar[dict[str, list[Constraint]]] = {}
+    runtime_params: ClassVar[tuple[str, ...]] = ()
 
     def fit_predict(
         self, data: Trajectories, n_clusters: int | None = None, seed: int = 0
     ) -> np.ndarray:
+        """Cluster the trajectories of ``data``.
+
+        Parameters
+        ----------
+        data : Trajectories
+            The dataset, read-only: flat [N, ...] step arrays plus ``episode_starts``.
+            Its ``labels`` are the ground truth and must not be used (the oracle track takes
+            them through ``ground_truth`` instead, see :attr:`uses_ground_truth`).
+        n_clusters : int or None
+            The true number of behaviours when ``needs_k`` is True, else None.
+        seed : int
+            The seed of every random draw: the same seed gives the same labels.
+
+        Returns
+        -------
+        labels : ndarray of int, shape (n_episodes,) or (n_transitions,)
+            One cluster id per episode or per step; the ids themselves carry no meaning.
+        """
         raise NotImplementedError
+
+    @property
+    def uses_ground_truth(self) -> bool:
+        """True for an oracle-track setting: the evaluator then passes ``ground_truth=`` (the
+        per-episode labels) to :meth:`fit_predict`. Never true by default."""
+        return False
+
+    def validate_params(self) -> None:
+        """Check every hyperparameter against ``parameter_constraints`` (raises MbbenchError)."""
+        validate_params(self.name, self.get_params(), self.parameter_constraints)
 
     @classmethod
     def param_defaults(cls) -> dict[str, Any]:

@@ -1,14 +1,21 @@
-"""The registry of clustering methods: in-tree ones by decorator, others by entry point.
+"""The registry of clustering methods: built-ins, entry points, and classes registered at run
+time.
 
-Another package makes its methods available by declaring, in its pyproject.toml::
+The registry imports no method module at import time and no method module imports it: the
+built-in methods are listed below as ``module:Class`` references and loaded on first use exactly
+like a third-party plugin, which another package declares in its pyproject.toml::
 
     [project.entry-points."mbbench.methods"]
     my-method = "my_package.module:MyMethod"
+
+A script or notebook registers a class directly with :func:`register_method` (a decorator).
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+from collections.abc import Iterator
 from importlib.metadata import entry_points
 from typing import Any
 
@@ -16,14 +23,18 @@ from mbbench.errors import MbbenchError
 from mbbench.methods.base import ClusteringMethod
 
 ENTRY_POINT_GROUP = "mbbench.methods"
-_BUILTIN_MODULES = (
-    "mbbench.baselines.kmeans",
-    "mbbench.baselines.dbscan",
-    "mbbench.baselines.model_selection",
-    "mbbench.methods.behaviour_aware.method",
-)
+BUILTIN_METHODS = {
+    "kmeans-actions": "mbbench.baselines.kmeans:KMeansActions",
+    "kmeans-transitions": "mbbench.baselines.kmeans:KMeansTransitions",
+    "kmeans-taat": "mbbench.baselines.kmeans:KMeansTAAT",
+    "dbscan-taat": "mbbench.baselines.dbscan:DBSCANTAAT",
+    "gmm-bic-taat": "mbbench.baselines.model_selection:GMMBICTAAT",
+    "hdbscan-taat": "mbbench.baselines.model_selection:HDBSCANTAAT",
+    "behaviour-aware": "mbbench.methods.behaviour_aware.method:BehaviourAware",
+}
 _REGISTRY: dict[str, type[ClusteringMethod]] = {}
 _SOURCES: dict[str, str] = {}
+_BROKEN: dict[str, str] = {}  # entry points that failed to load: name -> reason
 _loaded = False
 
 
@@ -48,23 +59,60 @@ def _source_of(cls: type) -> str:
     return "mbbench" if module.startswith("mbbench.") else module
 
 
+def _import_reference(reference: str) -> Any:
+    module, _, attribute = reference.partition(":")
+    return getattr(importlib.import_module(module), attribute)
+
+
 def _load() -> None:
     global _loaded
     if _loaded:
         return
     _loaded = True
-    for module in _BUILTIN_MODULES:
-        importlib.import_module(module)
+    for name, reference in BUILTIN_METHODS.items():
+        cls = register_method(_import_reference(reference))
+        if cls.name != name:
+            raise MbbenchError(f"built-in {reference} is named {cls.name!r}, listed as {name!r}")
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         try:
             obj = ep.load()
         except Exception as exc:  # a broken third-party plugin must not break mbbench
-            _SOURCES[ep.name] = f"entry point {ep.value} (failed to load: {exc})"
+            _BROKEN[ep.name] = f"entry point {ep.value} failed to load: {exc}"
             continue
         if isinstance(obj, type) and issubclass(obj, ClusteringMethod):
             register_method(obj)
             dist = getattr(ep, "dist", None)
             _SOURCES[obj.name] = f"entry point {ep.value}" + (f" ({dist.name})" if dist else "")
+
+
+def rediscover() -> None:
+    """Load the built-ins and the entry points again (after installing a plugin package)."""
+    global _loaded
+    _loaded = False
+    _BROKEN.clear()
+    _load()
+
+
+def broken_plugins() -> dict[str, str]:
+    """Entry points that failed to load, with the reason (shown by ``mbbench methods``)."""
+    _load()
+    return dict(_BROKEN)
+
+
+@contextlib.contextmanager
+def isolated_registry() -> Iterator[None]:
+    """Whatever is registered or discovered inside the block is forgotten after it (for tests
+    and notebooks); the registry is as it was before."""
+    global _loaded
+    available_methods()
+    saved = dict(_REGISTRY), dict(_SOURCES), dict(_BROKEN)
+    try:
+        yield
+    finally:
+        for table, before in zip((_REGISTRY, _SOURCES, _BROKEN), saved, strict=True):
+            table.clear()
+            table.update(before)
+        _loaded = True
 
 
 def available_methods() -> dict[str, type[ClusteringMethod]]:

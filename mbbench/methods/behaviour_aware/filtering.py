@@ -78,9 +78,11 @@ def extract_cluster(
         step_probs = pu.probabilities(pairs[score_rows])
         probs = segment_sums(step_probs, score_offsets) / np.diff(score_offsets)
         threshold = adaptive_threshold(probs, config.threshold, config.valley,
-                                       config.min_valley_depth, config.kde_bandwidth)
-        if threshold.value is None:
-            above = remaining if np.median(probs) > 0.5 else members
+                                       config.min_valley_depth, config.kde_bandwidth,
+                                       config.threshold_grid, config.poly_bins,
+                                       config.poly_degree)
+        if threshold.value is None:  # unimodal: all join, or none, by where the mode lies
+            above = remaining if np.median(probs) > config.unimodal_join_median else members
         else:
             above = remaining[probs > threshold.value]
         new_members = np.union1d(initial_seed, above)

@@ -14,14 +14,13 @@ import torch
 
 from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
-from mbbench.features import TAAT_KINDS, taat
+from mbbench.features import taat
 from mbbench.methods.base import ClusteringMethod
 from mbbench.methods.behaviour_aware.config import BehaviourAwareConfig
 from mbbench.methods.behaviour_aware.diagnostics import write_diagnostics
 from mbbench.methods.behaviour_aware.filtering import extract_cluster
 from mbbench.methods.behaviour_aware.last_cluster import is_last_cluster
 from mbbench.methods.behaviour_aware.seed_set import seed_set
-from mbbench.methods.registry import register_method
 
 
 def standardised_pairs(data: Trajectories) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
@@ -39,16 +38,19 @@ def pick_device(name: str) -> torch.device:
     return torch.device(name)
 
 
-@register_method
 @dataclass
 class BehaviourAware(BehaviourAwareConfig, ClusteringMethod):
-    """The paper's behaviour-aware deep clustering (TAAT seed + PU filter); estimates K."""
+    """The paper's behaviour-aware deep clustering (TAAT seed + PU filter); estimates K.
+
+    Its hyperparameters are those of :class:`BehaviourAwareConfig` (documented there and in
+    ``mbbench methods behaviour-aware``).
+    """
 
     name = "behaviour-aware"
     needs_k = False
 
     def fit_predict(self, data, n_clusters=None, seed=0):
-        self._check()
+        self.validate_params()
         rng = np.random.default_rng(seed)
         generator = torch.Generator().manual_seed(int(rng.integers(2**62)))
         device = pick_device(self.device)
@@ -90,11 +92,9 @@ class BehaviourAware(BehaviourAwareConfig, ClusteringMethod):
             write_diagnostics(self.diagnostics, trace)
         return labels
 
-    def _check(self) -> None:
-        if self.feature not in TAAT_KINDS:
-            raise MbbenchError(f"behaviour-aware: feature must be one of {TAAT_KINDS}")
-        if self.g < 2 or self.z < 1:
-            raise MbbenchError("behaviour-aware: need g >= 2 and z >= 1")
-        shares = (self.mixed_share, self.half_random_share, self.random_share)
-        if min(shares) < 0 or sum(shares) <= 0:
-            raise MbbenchError("behaviour-aware: negative shares must be >= 0, not all 0")
+    def validate_params(self) -> None:
+        """The constraint table, and the one rule that spans fields: some negatives exist."""
+        super().validate_params()
+        if self.mixed_share + self.half_random_share + self.random_share <= 0:
+            raise MbbenchError(f"{self.name}: the negative shares (mixed_share, "
+                               "half_random_share, random_share) must not all be 0")

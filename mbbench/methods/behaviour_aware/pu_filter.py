@@ -12,8 +12,9 @@ replaced by 1 - F, the same classifier).
 
 Bagging and weighted voting. Member m trains on a bootstrap of the seed trajectories; its
 out-of-bag seed trajectories (about 37%) and fresh negatives give its balanced accuracy, and
-its vote weight is ``max(accuracy - 0.5, 0.001)``: a member no better than chance gets almost no
-say. The ensemble probability is the weighted mean of the members' probabilities.
+its vote weight is ``max(accuracy - 0.5, vote_weight_floor)`` (0.001 by default): a member no
+better than chance gets almost no say. The ensemble probability is the weighted mean of the
+members' probabilities.
 """
 
 from __future__ import annotations
@@ -25,9 +26,6 @@ import numpy as np
 import torch
 
 from mbbench.methods.behaviour_aware.negatives import Pools, sample_negatives
-
-EVAL_ROWS = 2048  # rows of each class for the out-of-bag weight estimate
-BLOCK_STEPS = 25  # gradient steps whose batches are drawn at once
 
 
 class EnsembleMLP(torch.nn.Module):
@@ -103,8 +101,8 @@ class PUFilter:
         loss_fn = torch.nn.BCEWithLogitsLoss()
         targets = torch.cat([torch.ones(m, batch), torch.zeros(m, batch)], dim=1).to(self.device)
         self.model.train()
-        for block_start in range(0, steps, BLOCK_STEPS):
-            n_steps = min(BLOCK_STEPS, steps - block_start)
+        for block_start in range(0, steps, cfg.block_steps):
+            n_steps = min(cfg.block_steps, steps - block_start)
             picks = rng.integers(0, samples.in_bag.shape[1], size=(n_steps, m, batch))
             trajectories = np.take_along_axis(
                 np.broadcast_to(samples.in_bag, (n_steps, m, samples.in_bag.shape[1])), picks,
@@ -123,17 +121,18 @@ class PUFilter:
         self._estimate_vote_weights(pairs, states_dim, samples, pools, rng, shares)
 
     def _estimate_vote_weights(self, pairs, states_dim, samples, pools, rng, shares) -> None:
-        weights = np.ones(self.config.n_members)
-        negatives, _ = sample_negatives(rng, EVAL_ROWS, pairs[:, :states_dim],
+        cfg = self.config
+        weights = np.ones(cfg.n_members)
+        negatives, _ = sample_negatives(rng, cfg.eval_rows, pairs[:, :states_dim],
                                         pairs[:, states_dim:], pools, shares)
         neg_prob = self.member_probabilities(negatives)
         for member, oob in enumerate(samples.out_of_bag):
             if oob.size == 0:
                 continue
-            rows = _rows_of(rng, samples, rng.choice(oob, EVAL_ROWS))
+            rows = _rows_of(rng, samples, rng.choice(oob, cfg.eval_rows))
             pos_prob = self.member_probabilities(pairs[rows])[member]
             accuracy = 0.5 * ((pos_prob > 0.5).mean() + (neg_prob[member] <= 0.5).mean())
-            weights[member] = max(accuracy - 0.5, 1e-3)
+            weights[member] = max(accuracy - 0.5, cfg.vote_weight_floor)
         self.vote_weights = weights
 
     @torch.no_grad()

@@ -20,9 +20,9 @@ from pathlib import Path
 from typing import Any
 
 from mbbench.atomic import atomic_path, read_json, write_json_atomic
-from mbbench.datasets.collect import check_policy_file
-from mbbench.datasets.select import SLOTS
 from mbbench.errors import MbbenchError
+from mbbench.generate.collect import check_policy_file
+from mbbench.generate.selection import SLOTS
 
 FORMAT = "mbbench-zoo-v1"
 MANIFEST = "manifest.json"

@@ -4,7 +4,7 @@ Work files live under ``<workdir>/<preset>/<task>/`` (default workdir ``runs/gen
 ``$MBBENCH_WORKDIR``)::
 
     train/seed-<s>/   one training run (see ``train``)
-    select.json       the six chosen policies (see ``select``)
+    select.json       the six chosen policies (see ``selection``)
     collect/          behaviour-<label>.npz + .json (see ``collect``)
     mix.json          which inputs produced which stored datasets (see ``mix``)
 
@@ -24,16 +24,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mbbench.atomic import write_json_atomic
-from mbbench.benchmark.runner import run_parallel
-from mbbench.datasets import manifest
-from mbbench.datasets.collect import CollectJob, collect_behaviour, is_collected, record_path
-from mbbench.datasets.confirm import confirm_returns
-from mbbench.datasets.envs import make_env
-from mbbench.datasets.mix import mix_task
-from mbbench.datasets.select import Checkpoint, format_selection, select_policies, tier_floor
-from mbbench.datasets.train import TrainJob, read_progress, train_seed
-from mbbench.datasets.zoo import export_to_zoo, selection_from_zoo
 from mbbench.errors import MbbenchError
+from mbbench.generate import manifest
+from mbbench.generate.collect import CollectJob, collect_behaviour, is_collected, record_path
+from mbbench.generate.confirm import confirm_returns
+from mbbench.generate.envs import make_env
+from mbbench.generate.mix import mix_task
+from mbbench.generate.selection import Checkpoint, format_selection, select_policies, tier_floor
+from mbbench.generate.train import TrainJob, read_progress, train_seed
+from mbbench.generate.zoo import export_to_zoo, selection_from_zoo
+from mbbench.parallel import run_parallel
 from mbbench.tasks import TASKS, check_preset, get_task
 
 STAGES = ("train", "select", "collect", "mix")

@@ -23,8 +23,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from mbbench.data import Trajectories
-from mbbench.datasets.variants import IMBALANCED_SHARES, build_variant
 from mbbench.errors import MbbenchError
+from mbbench.generate.variants import IMBALANCED_SHARES, build_variant
 
 TOY_ENV_ID = "mbbench/PointMass-v0"
 SPRING = 1.0

@@ -19,13 +19,10 @@ import torch
 
 from mbbench.atomic import write_json_atomic
 from mbbench.d4rl_io import write_npz
-from mbbench.datasets.policy_io import file_sha256, load_policy
-from mbbench.datasets.rollout import run_episodes
 from mbbench.errors import MbbenchError
-from mbbench.tasks import get_task
-
-COLLECT_SEED = 100_000_000
-SEED_STRIDE = 10_000_000
+from mbbench.generate.policy_io import file_sha256, load_policy
+from mbbench.generate.rollout import run_episodes
+from mbbench.tasks import COLLECT_SEED, SEED_STRIDE, get_task
 
 
 @dataclass(frozen=True)

@@ -1,19 +1,21 @@
-"""`mbbench run`: evaluate methods x datasets x seeds, store every row, skip finished ones."""
+"""A campaign (`mbbench run`): evaluate methods x datasets x seeds, keep every row and its
+labels, skip the measurements already stored."""
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from mbbench import catalog, storage
-from mbbench.benchmark.evaluate import Job, result_key, run_job
+from mbbench.benchmark.evaluate import Job, run_job
+from mbbench.benchmark.labels import LabelStore
 from mbbench.benchmark.results import ResultStore
-from mbbench.benchmark.runner import run_parallel
+from mbbench.benchmark.rows import ResultRow
 from mbbench.errors import MbbenchError
 from mbbench.methods.base import ClusteringMethod, coerce_params
 from mbbench.methods.registry import get_method
+from mbbench.parallel import run_parallel
 
 DEFAULT_RESULTS = Path("runs/results.jsonl")
 
@@ -56,55 +58,65 @@ def run_benchmark(
     time_limit: float | None = None,
     force: bool = False,
     progress: bool = True,
-) -> list[dict[str, Any]]:
+) -> list[ResultRow]:
     """Evaluate every (method, dataset, seed); return the rows of this run, cached ones too.
 
     Rows already in ``results`` with status ok are not recomputed unless ``force``; every new
-    row is appended to ``results`` as soon as it arrives (None: keep rows in memory only).
+    row is appended to ``results`` as soon as it arrives, after its labels are written to the
+    store's ``.labels`` folder (None: keep rows in memory only).
     """
     classes = [get_method(m) if isinstance(m, str) else m for m in methods]
     params = params or {}
     ids = [catalog.canonical_id(d) for d in datasets]
     shas = {d: dataset_sha256(d) for d in ids}
     store = ResultStore(results) if results is not None else None
-    done = {} if store is None or force else {
-        result_key(r): r for r in store.read() if r.get("status") == "ok"
-    }
+    label_store = LabelStore(results) if results is not None else None
+    done = {} if store is None or force else {r.identity(): r for r in store.read() if r.ok}
     jobs, rows = [], []
     for cls in classes:
         method_params = params.get(cls.name, {})
-        full_params = cls(**method_params).get_params()
+        instance = cls(**method_params)
         for dataset in ids:
             for seed in seeds:
-                key = (cls.name, json.dumps(full_params, sort_keys=True, default=str),
-                       shas[dataset], seed)
-                if key in done:
-                    rows.append({**done[key], "cached": True})
+                planned = planned_row(instance, dataset, shas[dataset], seed)
+                cached = done.get(planned.identity())
+                if cached is not None:
+                    cached.cached = True
+                    rows.append(cached)
                     continue
                 # The class itself travels to the worker, so methods registered at run time (in
                 # a script or a test) work there too; joblib pickles importable ones by name.
                 jobs.append(Job(cls, dataset, seed, method_params, time_limit))
-    for row in run_parallel(run_job, jobs, workers=workers, backend=backend,
-                            progress=progress, desc="evaluating"):
+    for row, labels in run_parallel(run_job, jobs, workers=workers, backend=backend,
+                                    progress=progress, desc="evaluating"):
         if store is not None:
+            if labels is not None:
+                label_store.save(row, labels)
             store.append(row)
         rows.append(row)
     return rows
 
 
-def format_rows(rows: Sequence[dict[str, Any]]) -> str:
+def planned_row(method: ClusteringMethod, dataset: str, sha256: str, seed: int) -> ResultRow:
+    """The identity-bearing part of the row a job would write (to look it up in the store)."""
+    params = method.get_params()
+    for name in method.runtime_params:
+        params.pop(name, None)
+    return ResultRow(method=method.name, dataset=dataset, seed=seed, params=params,
+                     dataset_sha256=sha256)
+
+
+def format_rows(rows: Sequence[ResultRow]) -> str:
     """A plain-text table of result rows for the terminal."""
     header = (f"{'method':<20} {'dataset':<34} {'seed':>4} {'status':<7} {'ARI':>6} "
               f"{'ARI-ep':>6} {'NMI':>6} {'K':>7} {'time s':>7}")
     lines = [header, "-" * len(header)]
-    for r in sorted(rows, key=lambda r: (r.get("dataset", ""), r["method"], r.get("seed", 0))):
-        if r.get("status") == "ok":
-            k = f"{r['k_estimated']}/{r['k_true']}"
-            cells = (f"{r['ari']:6.3f} {r['ari_episode']:6.3f} {r['nmi']:6.3f} {k:>7} "
-                     f"{r['time_s']:7.2f}")
+    for r in sorted(rows, key=lambda r: (r.dataset, r.method, r.seed)):
+        if r.ok:
+            k = f"{r.k_estimated}/{r.k_true}"
+            cells = f"{r.ari:6.3f} {r.ari_episode:6.3f} {r.nmi:6.3f} {k:>7} {r.time_s:7.2f}"
         else:
-            cells = f"failed: {r.get('error')}"
-        status = "cached" if r.get("cached") else r.get("status", "?")
-        lines.append(f"{r['method']:<20} {r.get('dataset', ''):<34} {r.get('seed', ''):>4} "
-                     f"{status:<7} {cells}")
+            cells = f"failed: {r.error}"
+        status = "cached" if r.cached else r.status
+        lines.append(f"{r.method:<20} {r.dataset:<34} {r.seed:>4} {status:<7} {cells}")
     return "\n".join(lines)

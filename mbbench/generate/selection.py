@@ -30,15 +30,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from mbbench.errors import MbbenchError
-from mbbench.tasks import Task
+from mbbench.tasks import TIER_BANDS, TIER_TARGETS, Task
 
 SLOTS = ("expert", "expert", "intermediate", "intermediate", "weak", "weak")
 #: Where scale 0 comes from, as recorded in the selection (see :func:`tier_floor`).
 FLOOR_REFERENCE = "task reference (random policy)"
 FLOOR_UNTRAINED = "untrained networks (mean step-0 return)"
 FLOOR_WORST = "worst evaluated checkpoint"
-TIER_TARGETS = {"expert": 1.0, "intermediate": 0.625, "weak": 0.325}
-TIER_BANDS = {"expert": (0.85, np.inf), "intermediate": (0.55, 0.70), "weak": (0.25, 0.40)}
 
 
 @dataclass(frozen=True)

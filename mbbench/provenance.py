@@ -27,7 +27,7 @@ def package_versions(packages: tuple[str, ...] = PACKAGES) -> dict[str, str]:
 @functools.cache
 def git_commit() -> str | None:
     """The commit of the mbbench checkout in use (None when not run from a git checkout)."""
-    root = Path(__file__).resolve().parents[2]
+    root = Path(__file__).resolve().parents[1]
     try:
         out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"],
                              capture_output=True, text=True, timeout=5)

@@ -17,8 +17,8 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from mbbench.data import Trajectories
-from mbbench.datasets.envs import make_vector_env
 from mbbench.errors import MbbenchError
+from mbbench.generate.envs import make_vector_env
 from mbbench.tasks import Task
 
 Policy = Callable[[np.ndarray], np.ndarray]

@@ -5,7 +5,7 @@ returns vary little between episodes. Where a return is a success rate in disgui
 episode either drives the nail, 10,000-20,000, or does not, about -100 to -230), a few episodes
 give a standard error of a third of the tier scale, so the tiers would be drawn by luck. A
 recipe with ``select_episodes > 0`` therefore re-evaluates, before the tiers are assigned, the
-checkpoints that decide the selection (:func:`~mbbench.datasets.select.contenders`) on that many
+checkpoints that decide the selection (:func:`~mbbench.generate.selection.contenders`) on that many
 episodes from seeds ``CONFIRM_SEED``, ``CONFIRM_SEED + 1``, ..., disjoint from the training
 evaluation's; the new returns can bring in new contenders, which are re-evaluated in turn until
 none is left. Checkpoints that never contend keep their training estimate.
@@ -24,14 +24,12 @@ from pathlib import Path
 from typing import Any
 
 from mbbench.atomic import read_json, write_json_atomic
-from mbbench.benchmark.runner import run_parallel
-from mbbench.datasets.collect import check_policy_file
-from mbbench.datasets.select import Checkpoint, contenders
-from mbbench.datasets.train import evaluate_policy
-from mbbench.tasks import get_task
+from mbbench.generate.collect import check_policy_file
+from mbbench.generate.selection import Checkpoint, contenders
+from mbbench.generate.train import evaluate_policy
+from mbbench.parallel import run_parallel
+from mbbench.tasks import CONFIRM_SEED, get_task
 
-#: Re-evaluation episodes use seeds CONFIRM_SEED, CONFIRM_SEED + 1, ... (training: 1,000,000).
-CONFIRM_SEED = 2_000_000
 CACHE = "confirm.json"
 
 

@@ -30,14 +30,12 @@ from stable_baselines3.common.callbacks import BaseCallback
 from tqdm.auto import tqdm
 
 from mbbench.atomic import read_json, replace_directory, write_json_atomic
-from mbbench.datasets.envs import make_env
-from mbbench.datasets.policy_io import export_sb3_policy, load_policy
-from mbbench.datasets.rollout import run_episodes
 from mbbench.errors import MbbenchError
-from mbbench.tasks import Recipe, Task, get_task
+from mbbench.generate.envs import make_env
+from mbbench.generate.policy_io import export_sb3_policy, load_policy
+from mbbench.generate.rollout import run_episodes
+from mbbench.tasks import EVAL_SEED, Recipe, Task, get_task
 
-#: Episodes of every checkpoint evaluation use seeds EVAL_SEED, EVAL_SEED + 1, ...
-EVAL_SEED = 1_000_000
 PROGRESS = "progress.json"
 
 
@@ -118,13 +116,13 @@ def _build_or_resume(task: Task, recipe: Recipe, seed: int, directory: Path):
     resume = directory / "resume"
     algorithm = _algorithm(recipe.algorithm)
     if (resume / "model.zip").is_file():
-        if recipe.normalise:
+        if recipe.vecnormalize:
             env = VecNormalize.load(str(resume / "vecnormalize.pkl"), env)
         model = algorithm.load(resume / "model.zip", env=env, device="cpu")
         if (resume / "replay.pkl").is_file():
             model.load_replay_buffer(resume / "replay.pkl")
         return model, env
-    if recipe.normalise:
+    if recipe.vecnormalize:
         env = VecNormalize(env, norm_obs=True, norm_reward=True)
     model = algorithm("MlpPolicy", env, seed=seed, device="cpu", verbose=0,
                       **recipe.algorithm_kwargs())

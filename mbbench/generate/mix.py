@@ -19,17 +19,14 @@ import numpy as np
 
 from mbbench import storage
 from mbbench.atomic import read_json, write_json_atomic
-from mbbench.benchmark.provenance import GENERATOR_PACKAGES, git_commit, package_versions
 from mbbench.d4rl_io import read_d4rl_file
 from mbbench.data import Trajectories
-from mbbench.datasets import manifest
-from mbbench.datasets.collect import first_episode_seed
-from mbbench.datasets.envs import register_task_envs
-from mbbench.datasets.variants import build_variant
-from mbbench.tasks import VARIANTS, dataset_id, get_task
-
-#: Root of the variant generators: variant i uses default_rng([MIX_SEED, i]).
-MIX_SEED = 20_240_721
+from mbbench.generate import manifest
+from mbbench.generate.collect import first_episode_seed
+from mbbench.generate.envs import register_task_envs
+from mbbench.generate.variants import build_variant
+from mbbench.provenance import GENERATOR_PACKAGES, git_commit, package_versions
+from mbbench.tasks import MIX_SEED, VARIANTS, dataset_id, get_task
 
 
 def mix_task(task_name: str, preset: str, selection: dict, collected: list[dict],
@@ -79,6 +76,8 @@ def _metadata(task_name: str, preset: str, selection: dict) -> dict[str, Any]:
     recipe = task.recipe(preset)
     return {
         "task": task.name, "env_id": task.env_id, "domain": task.domain, "preset": preset,
+        "algorithm": f"SB3 {recipe.algorithm}, {len(selection['policies'])} behaviour policies, "
+                     f"N(0, {recipe.exploration_sigma:g}) exploration noise",
         "policies": selection["policies"],
         "selection": {k: v for k, v in selection.items() if k != "policies"},
         "recipe": asdict(recipe),

@@ -1,0 +1,24 @@
+"""The import graph is a checked contract (import-linter, configured in pyproject.toml)."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+from importlinter.cli import lint_imports
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_import_contracts_hold(monkeypatch):
+    monkeypatch.chdir(ROOT)
+    assert lint_imports(config_filename=str(ROOT / "pyproject.toml"), no_cache=True) == 0
+
+
+def test_import_mbbench_stays_light():
+    code = ("import sys, mbbench; heavy = [m for m in ('torch', 'sklearn', 'gymnasium', 'minari',"
+            " 'mbbench.benchmark.evaluate', 'mbbench.storage') if m in sys.modules]; print(heavy)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+    code = "import mbbench; print(mbbench.evaluate.__module__, mbbench.load_dataset.__module__)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["mbbench.benchmark.evaluate", "mbbench.catalog"]
