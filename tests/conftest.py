@@ -73,3 +73,13 @@ def make_arrays(lengths=(3, 2), obs_dim=2, act_dim=1, seed=0) -> dict[str, np.nd
         "episode_starts": starts,
         "labels": np.arange(len(lengths), dtype=np.int64),
     }
+
+
+def pytest_collection_modifyitems(items):
+    """The behaviour-aware conformance cases run its default search (z = 10^6 subsets per
+    cluster, a trained ensemble per round): seconds each, so they belong to the slow part."""
+    for item in items:
+        callspec = getattr(item, "callspec", None)
+        if (item.module.__name__.endswith("test_conformance_builtin") and callspec is not None
+                and callspec.params.get("method_name") == "behaviour-aware"):
+            item.add_marker(pytest.mark.slow)

@@ -109,3 +109,18 @@ def test_standardise_matches_the_textbook_formula_and_leaves_its_input_alone():
     np.testing.assert_allclose(z, expected, rtol=1e-12, atol=1e-12)
     assert z.dtype == np.float64 and np.array_equal(x, before)
     assert np.all(z[:, 3] == 0.0)  # a constant column stays at zero
+
+
+def test_kmeans_labels_do_not_depend_on_the_thread_count():
+    """On this dataset and seed, unpinned Lloyd iterations give other labels with 2 threads."""
+    from threadpoolctl import threadpool_limits
+
+    from mbbench.catalog import load_dataset
+
+    data = load_dataset("toy-imbalanced")
+    method = make_method("kmeans-actions")
+    with threadpool_limits(limits=2, user_api="openmp"):
+        two = method.fit_predict(data, n_clusters=6, seed=1)
+    with threadpool_limits(limits=1, user_api="openmp"):
+        one = method.fit_predict(data, n_clusters=6, seed=1)
+    np.testing.assert_array_equal(one, two)

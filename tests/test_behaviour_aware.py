@@ -30,6 +30,7 @@ def test_finds_one_or_two_behaviours(n_behaviours):
     assert row.ari == pytest.approx(1.0)
 
 
+@pytest.mark.slow
 def test_deterministic_given_seed():
     data = make_toy_dataset(ToyConfig(n_behaviours=2, episodes_per_behaviour=30, seed=7))
     method = make_method("behaviour-aware")
@@ -49,6 +50,7 @@ def test_every_trajectory_gets_a_label_and_diagnostics_explain_k(tmp_path):
         assert (tmp_path / f"cluster-{cluster['cluster']}.png").read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("params", [{"threshold": "poly"}, {"feature": "geomean"},
                                     {"feature": "std-l1", "valley": "deepest"}])
 def test_public_code_options_run(params):

@@ -25,6 +25,7 @@ def linear_policy(seed=0):
     return lambda obs: np.tanh(np.asarray(obs) @ weights)
 
 
+@pytest.mark.slow
 def test_rollouts_keep_whole_episodes_in_seed_order_until_the_budget():
     out = run_episodes(HOPPER, linear_policy(), first_seed=7, sigma=0.2, n_envs=4,
                        budget_transitions=600)
@@ -43,6 +44,7 @@ def test_rollouts_keep_whole_episodes_in_seed_order_until_the_budget():
     assert data.actions.min() >= -1 and data.actions.max() <= 1
 
 
+@pytest.mark.slow
 def test_an_episode_depends_only_on_its_seed():
     """Same seeds with another number of envs and a later start give the same episodes."""
     policy = linear_policy(1)
@@ -216,6 +218,7 @@ def test_manifest_verify_reports_ok_mismatch_missing_and_unreadable(datasets_roo
         manifest.verify(ids=["user/t/nope-v0"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algorithm", ["SAC", "TD3"])
 def test_the_paper_preset_algorithms_train_checkpoint_and_export(algorithm, tmp_path,
                                                                   override_recipe):
@@ -235,6 +238,7 @@ def test_the_paper_preset_algorithms_train_checkpoint_and_export(algorithm, tmp_
     assert policy.config["output"] == "scale" and policy.config["algorithm"] == algorithm
 
 
+@pytest.mark.slow
 def test_normalised_training_resumes_with_its_observation_statistics(tmp_path, monkeypatch,
                                                                        override_recipe):
     """VecNormalize recipes (Walker2d, Adroit): the running statistics are saved with the resume

@@ -23,6 +23,7 @@ def _model(algorithm):
     return model, env
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algorithm", ["PPO", "SAC", "TD3"])
 def test_exported_policy_reproduces_sb3_deterministic_actions(tmp_path, algorithm):
     model, env = _model(algorithm)
@@ -35,6 +36,7 @@ def test_exported_policy_reproduces_sb3_deterministic_actions(tmp_path, algorith
     assert policy.config["algorithm"] == algorithm and policy.config["seed"] == 0
 
 
+@pytest.mark.slow
 def test_exported_policy_applies_the_vecnormalize_observation_statistics(tmp_path):
     """A policy trained behind VecNormalize acts on raw observations once exported."""
     import stable_baselines3 as sb3

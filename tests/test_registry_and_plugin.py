@@ -94,6 +94,7 @@ def _pytest(args, cwd):
                           capture_output=True, text=True, cwd=cwd)
 
 
+@pytest.mark.slow
 def test_conformance_suite_passes_a_good_method_and_fails_a_bad_one(tmp_path):
     (tmp_path / "conftest.py").write_text(textwrap.dedent("""
         import numpy as np
@@ -116,6 +117,7 @@ def test_conformance_suite_passes_a_good_method_and_fails_a_bad_one(tmp_path):
     assert "test_deterministic_under_a_seed[unseeded-random]" in bad.stdout
 
 
+@pytest.mark.slow
 def test_benchmark_cases_record_results(tmp_path):
     results = tmp_path / "cases.jsonl"
     proc = _pytest(["--mbbench-method", "kmeans-taat", "--mbbench-dataset", "toy,toy-noisy",

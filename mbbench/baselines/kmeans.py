@@ -4,12 +4,18 @@ K-means on millions of rows stays fast by fitting on a random subsample of at mo
 ``max_fit_samples`` rows (``n_init`` restarts) and then assigning every row to its nearest
 centroid, one vectorised pass. With the default 100k rows the centroids of a few well-populated
 clusters are estimated to within sampling noise.
+
+scikit-learn's Lloyd iterations sum per-thread partial centroids, so their result depends on
+the number of OpenMP threads (on the toy, kmeans-actions' ARI moved in the fourth decimal
+between one and two threads). The fit runs on one OpenMP thread, so a row is the same whether it
+was computed in a worker process or in the main one.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from sklearn.cluster import KMeans
+from threadpoolctl import threadpool_limits
 
 from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
@@ -28,8 +34,9 @@ def kmeans_labels(
     if features.shape[0] > max_fit_samples:
         fit_rows = features[rng.choice(features.shape[0], max_fit_samples, replace=False)]
     model = KMeans(n_clusters, n_init=n_init, random_state=int(rng.integers(2**31 - 1)))
-    model.fit(fit_rows)
-    return model.predict(features)
+    with threadpool_limits(limits=1, user_api="openmp"):
+        model.fit(fit_rows)
+        return model.predict(features)
 
 
 class _KMeansBaseline(ClusteringMethod):
