@@ -60,6 +60,11 @@ def _cmd_info(args: argparse.Namespace) -> None:
                   f"{'-' if evaluated is None else f'{evaluated:.1f}':>9}  "
                   f"{summary['mean_return_per_label'][label]:>9.1f}  "
                   f"{policy.get('policy_id', '-')}")
+        if "selection" in meta and len(policies) == len(summary["episodes_per_label"]):
+            from mbbench.generate.mix import collected_tiers, format_collected_tiers
+
+            selection = {**meta["selection"], "policies": policies}
+            print(format_collected_tiers(collected_tiers(data, selection)))
     if args.json:
         print(json.dumps({**summary, "metadata": meta}, indent=2, default=str))
 

@@ -40,6 +40,9 @@ MIX_SEED = 20_240_721
 #: the band each tier must fall in for ``tiers_met``.
 TIER_TARGETS = {"expert": 1.0, "intermediate": 0.625, "weak": 0.325}
 TIER_BANDS = {"expert": (0.85, float("inf")), "intermediate": (0.55, 0.70), "weak": (0.25, 0.40)}
+#: Tiers are "clearly apart" when the lowest return of a tier exceeds the highest of the tier
+#: below by at least this share of the tier scale (checked on the selection and on the data).
+TIER_GAP = 0.05
 
 
 @dataclass(frozen=True)
@@ -111,8 +114,13 @@ CAUTIOUS_PPO = (("policy_kwargs", {"log_std_init": -1.0}),)
 def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
              vecnormalize: bool = False, eval_episodes: int = 5,
              ppo_extra: tuple[tuple[str, Any], ...] = (),
-             standard_seeds: int = 6, select_episodes: int = 0) -> dict[str, Recipe]:
-    """The three presets of a task: smoke (tests), standard (the board), paper (Table 7)."""
+             standard_seeds: int = 6, select_episodes: int = 50) -> dict[str, Recipe]:
+    """The three presets of a task: smoke (tests), standard (the board), paper (Table 7).
+
+    The standard and paper presets measure the selection's contenders as behaviour policies
+    (actor plus the collection noise) on ``select_episodes`` fresh episodes, so the tiers hold
+    in the data: under N(0, 0.2) the deterministic ranking inverted on Hopper, Walker2d, Ant
+    and Hammer (collected means per tier in the zoo README)."""
     return {
         "smoke": Recipe("PPO", 4_096, 6, 1_024, 2, 2_000, 0.2, hyperparameters=SMOKE_PPO,
                         collect_envs=4),
@@ -121,7 +129,7 @@ def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
                            hyperparameters=STANDARD_PPO + ppo_extra, vecnormalize=vecnormalize,
                            select_episodes=select_episodes),
         "paper": Recipe(paper_algorithm, 1_000_000, 6, 50_000, 10, 500_000, paper_sigma,
-                        n_envs=1),
+                        n_envs=1, select_episodes=select_episodes),
     }
 
 
@@ -130,7 +138,7 @@ def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
 #: 100 episodes (standard error 100-300): 232 (step 0), 48, 370, 382, 674, 617, 1,462 (300k),
 #: 1,976 (400k), 1,665, 799 (600k). Not yet run at size.
 PEN_RECIPES = _recipes("SAC", 0.2, 400_000, vecnormalize=True, eval_episodes=100,
-                       ppo_extra=CAUTIOUS_PPO)
+                       ppo_extra=CAUTIOUS_PPO, select_episodes=200)
 
 #: Door: PPO from scratch never opens the door. With the corrected (v2) reward it stays flat at
 #: -52 over 104k steps; on v1's reward (whose hand-to-object term has the wrong sign) PPO behind
@@ -148,7 +156,7 @@ DOOR_RECIPES = _recipes("TD3", 0.2, 160_000, vecnormalize=True, eval_episodes=10
 #: on 3 of 10 episodes. The learning is a jump, so checkpoints come every 12k steps. An
 #: episode either drives the nail (10,000-20,000) or not (-100 to -230), so 20 episodes measure a
 #: checkpoint to +-1,100 (a third of the tier scale): the selection's contenders are measured
-#: again on 300 episodes (``select_episodes``, see ``datasets/confirm.py``).
+#: again on 300 episodes (``select_episodes``, see ``generate/confirm.py``).
 HAMMER_RECIPES = _recipes("SAC", 0.2, 240_000, vecnormalize=True, eval_episodes=20,
                           select_episodes=300)
 

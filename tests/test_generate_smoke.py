@@ -67,6 +67,11 @@ def test_hopper_smoke_builds_three_labelled_variants(hopper_smoke, monkeypatch):
     per_label = np.bincount(mixed.step_labels(), minlength=6)
     assert (per_label >= 2_000).all()
     assert len(mixed.metadata["episode_seeds"]) == mixed.n_episodes
+    # the check of the tiers in the data is stored with it and reported by generate
+    held = mixed.metadata["collected_tiers"]
+    returns = mixed.summary()["mean_return_per_label"]
+    assert {int(k): v for k, v in held["mean_return_per_label"].items()} == pytest.approx(returns)
+    assert "in the collected data" in stdout
     # imbalanced: shares 5:5:3:3:1:1 within one trajectory
     counts = np.bincount(imbalanced.labels, minlength=6)
     scale = counts[0] / IMBALANCED_SHARES[0]

@@ -13,7 +13,13 @@ from mbbench.errors import MbbenchError
 from mbbench.generate import manifest
 from mbbench.generate.pipeline import Generation, generate, generation_tasks
 from mbbench.generate.rollout import run_episodes
-from mbbench.generate.selection import SLOTS, Checkpoint, format_selection, select_policies
+from mbbench.generate.selection import (
+    SLOTS,
+    Checkpoint,
+    format_selection,
+    select_policies,
+    tier_check,
+)
 from mbbench.generate.zoo import selection_from_zoo
 from mbbench.tasks import TASKS, Task, get_task
 
@@ -87,7 +93,7 @@ def test_selection_meets_the_tier_bands_on_learning_curves():
         assert low <= p["fraction"] <= high, p
     assert selection["tiers_met"] and selection["tiers_separated"]
     table = format_selection(selection)
-    assert table.count("\n") == 7 and "tiers met, separated" in table
+    assert table.count("\n") == 7 and "tiers met, clearly apart" in table
 
 
 def test_selection_reports_unmet_tiers_instead_of_failing():
@@ -95,6 +101,29 @@ def test_selection_reports_unmet_tiers_instead_of_failing():
     selection = select_policies(flat, "door", "PPO")
     assert not selection["tiers_met"]
     assert "NOT met" in format_selection(selection)
+
+
+def test_tier_check_orders_and_gaps_the_tiers():
+    check = tier_check({"expert": [9.0, 10.0], "intermediate": [6.0, 7.0], "weak": [1.0, 2.0]},
+                       span=10.0)
+    assert check == {"ordered": True, "apart": True, "gaps": [0.2, 0.4]}
+    close = tier_check({"expert": [7.2, 10.0], "intermediate": [6.0, 7.0], "weak": [1.0, 2.0]},
+                       span=10.0)
+    assert close["ordered"] and not close["apart"] and close["gaps"][0] == pytest.approx(0.02)
+    inverted = tier_check({"expert": [5.0, 10.0], "intermediate": [6.0, 7.0],
+                           "weak": [1.0, 2.0]}, span=10.0)
+    assert not inverted["ordered"] and inverted["gaps"][0] < 0
+
+
+def test_selection_prefers_tiers_that_are_clearly_apart():
+    """Nearest the targets, the intermediates would be 0.67 and 0.62, 0.03 below a 0.70 expert;
+    the selection takes 0.62 and 0.56 instead, apart from the experts by 0.08."""
+    fractions = (1.0, 0.70, 0.67, 0.62, 0.56, 0.32, 0.30)
+    checkpoints = [Checkpoint(s, step, f * 1000.0 if step else 0.0, 1.0, f"w{s}{step}",
+                              f"sha{s}{step}") for s, f in enumerate(fractions) for step in (0, 1)]
+    selection = select_policies(checkpoints, "hopper", "PPO", floor=0.0)
+    assert sorted(p["seed"] for p in selection["policies"][2:4]) == [3, 4]
+    assert selection["tiers_apart"] and selection["tier_gaps"][0] == pytest.approx(0.08)
 
 
 def test_the_untrained_checkpoint_is_never_selected():
@@ -280,3 +309,22 @@ def test_normalised_training_resumes_with_its_observation_statistics(tmp_path, m
     exported = torch.load(tmp_path / (record["checkpoints"][-1]["weights"] + ".pt"),
                           weights_only=True)
     np.testing.assert_allclose(exported["obs_mean"].numpy(), statistics.obs_rms.mean)
+
+
+def test_collected_tiers_are_measured_on_the_data():
+    from mbbench.generate.mix import collected_tiers, format_collected_tiers
+    from mbbench.generate.toy import make_toy_dataset
+
+    data = make_toy_dataset()
+    means = data.summary()["mean_return_per_label"]
+    ranked = sorted(means, key=means.get, reverse=True)  # labels from best to worst
+    policies = [{"label": int(label), "tier": tier} for label, tier in zip(ranked, SLOTS)]
+    low, high = min(means.values()), max(means.values())
+    selection = {"policies": policies, "scale": {"floor": low, "best": high}}
+    held = collected_tiers(data, selection)
+    assert held["ordered"] and held["mean_return_per_label"] == pytest.approx(means)
+    swapped = [dict(p, tier={"expert": "weak", "weak": "expert"}.get(p["tier"], p["tier"]))
+               for p in policies]
+    broken = collected_tiers(data, {**selection, "policies": swapped})
+    assert not broken["ordered"]
+    assert format_collected_tiers(broken).startswith("WARNING: the tiers DO NOT HOLD")

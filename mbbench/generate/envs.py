@@ -1,7 +1,8 @@
 """Building a task's simulator: one place that knows about registration and build failures.
 
-Adroit environments live in gymnasium-robotics and must be registered before ``gym.make``;
-MuJoCo locomotion ships with Gymnasium. Any failure to build (a missing package, a bad id, a
+Adroit environments live in gymnasium-robotics and must be registered before ``gym.make``,
+together with the project's v2-equivalent Door and Hammer (:mod:`.adroit_v2`); MuJoCo
+locomotion ships with Gymnasium. Any failure to build (a missing package, a bad id, a
 broken MuJoCo install) becomes one :class:`~mbbench.errors.MbbenchError` naming the task.
 """
 
@@ -28,6 +29,9 @@ def register_task_envs(task: Task) -> None:
             f"task {task.name!r} needs gymnasium-robotics ({exc}); pip install gymnasium-robotics"
         ) from None
     gym.register_envs(gymnasium_robotics)
+    from mbbench.generate.adroit_v2 import register_v2_envs
+
+    register_v2_envs()
     _REGISTERED_ROBOTICS = True
 
 

@@ -25,8 +25,9 @@ from mbbench.generate import manifest
 from mbbench.generate.collect import first_episode_seed
 from mbbench.generate.envs import register_task_envs
 from mbbench.generate.variants import build_variant
+from mbbench.generate.selection import tier_check
 from mbbench.provenance import GENERATOR_PACKAGES, git_commit, package_versions
-from mbbench.tasks import MIX_SEED, VARIANTS, dataset_id, get_task
+from mbbench.tasks import MIX_SEED, TIER_TARGETS, VARIANTS, dataset_id, get_task
 
 
 def mix_task(task_name: str, preset: str, selection: dict, collected: list[dict],
@@ -42,6 +43,8 @@ def mix_task(task_name: str, preset: str, selection: dict, collected: list[dict]
     seeds = np.concatenate([first_episode_seed(c["label"]) + np.arange(c["n_episodes"])
                             for c in collected])
     joined = Trajectories.concatenate(parts, metadata=_metadata(task_name, preset, selection))
+    held = collected_tiers(joined, selection)
+    joined = joined.with_metadata(collected_tiers=held)
     order = np.random.default_rng([MIX_SEED, len(VARIANTS)]).permutation(joined.n_episodes)
     mixed = joined.select_episodes(order)
     seeds = seeds[order]
@@ -56,8 +59,22 @@ def mix_task(task_name: str, preset: str, selection: dict, collected: list[dict]
         manifest.update_manifest({ids[variant]: manifest.manifest_entry(
             ids[variant], summary, {"task": task_name, "preset": preset, "variant": variant})})
         outputs[ids[variant]] = summary["sha256"]
-    write_json_atomic(record_file, {"inputs": inputs, "outputs": outputs})
+    write_json_atomic(record_file, {"inputs": inputs, "outputs": outputs,
+                                    "collected_tiers": held})
     return outputs
+
+
+def collected_tiers(data: Trajectories, selection: dict) -> dict[str, Any]:
+    """Do the tiers hold in the data? Each behaviour's mean collected return (the actor plus
+    the collection noise: what a downstream learner sees), ordered and gapped on the
+    selection's tier scale as :func:`~mbbench.generate.selection.tier_check` demands."""
+    means = data.summary()["mean_return_per_label"]
+    scale = selection["scale"]
+    span = scale["best"] - scale["floor"] if scale["best"] > scale["floor"] else 1.0
+    by_tier = {tier: [means[p["label"]] for p in selection["policies"] if p["tier"] == tier]
+               for tier in TIER_TARGETS}
+    check = tier_check(by_tier, span)
+    return {**check, "mean_return_per_label": {int(k): float(v) for k, v in means.items()}}
 
 
 def _up_to_date(record_file: Path, inputs: list[str], ids: dict[str, str]) -> bool:
@@ -96,3 +113,14 @@ def _metadata(task_name: str, preset: str, selection: dict) -> dict[str, Any]:
 def _description(task_name: str, preset: str, variant: str) -> str:
     return (f"mbbench {variant} dataset of task {task_name} ({preset} preset): six behaviour "
             "policies (2 expert, 2 intermediate, 2 weak) with ground-truth labels")
+
+
+def format_collected_tiers(check: dict[str, Any]) -> str:
+    """One line: do the tiers hold in the data, and by how much (loud when they do not)."""
+    gaps = ", ".join(f"{g:+.3f}" for g in check["gaps"])
+    if check["apart"]:
+        return f"tiers hold in the collected data (gaps {gaps} of the scale)"
+    kind = "are ordered but not clearly apart" if check["ordered"] else "DO NOT HOLD"
+    return (f"WARNING: the tiers {kind} in the collected data: gaps {gaps} of the scale "
+            "(expert-intermediate, intermediate-weak); per-label mean returns "
+            + ", ".join(f"{k}: {v:.1f}" for k, v in check["mean_return_per_label"].items()))

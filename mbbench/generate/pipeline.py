@@ -23,13 +23,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mbbench.atomic import write_json_atomic
+from mbbench.atomic import read_json, write_json_atomic
 from mbbench.errors import MbbenchError
 from mbbench.generate import manifest
 from mbbench.generate.collect import CollectJob, collect_behaviour, is_collected, record_path
 from mbbench.generate.confirm import confirm_returns
 from mbbench.generate.envs import make_env
-from mbbench.generate.mix import mix_task
+from mbbench.generate.mix import format_collected_tiers, mix_task
 from mbbench.generate.selection import Checkpoint, format_selection, select_policies, tier_floor
 from mbbench.generate.train import TrainJob, read_progress, train_seed
 from mbbench.generate.zoo import export_to_zoo, selection_from_zoo
@@ -112,6 +112,9 @@ def generate(gen: Generation, report=print) -> dict[str, dict[str, str]]:
             outputs[task] = _mix(gen, task)
             for dataset, sha in outputs[task].items():
                 report(f"{dataset}  sha256 {sha}")
+            held = read_json(gen.folder(task) / "mix.json").get("collected_tiers")
+            if held is not None:
+                report(f"{task}: {format_collected_tiers(held)}")
             if gen.export_zoo is not None:
                 entries = manifest.read_manifest()
                 path = manifest.update_manifest({i: entries[i] for i in outputs[task]},
@@ -141,12 +144,12 @@ def _select(gen: Generation, task: str, report) -> dict:
         checkpoints += [Checkpoint(seed, c["step"], c["return_mean"], c["return_std"],
                                    str(directory / c["weights"]), c["sha256"])
                         for c in record["checkpoints"]]
-    floor, floor_source = tier_floor(get_task(task), checkpoints)
     reevaluated = None
     if recipe.select_episodes:
-        checkpoints, reevaluated = confirm_returns(checkpoints, task, gen.preset, floor,
+        checkpoints, reevaluated = confirm_returns(checkpoints, task, gen.preset,
                                                    gen.folder(task), gen.workers, gen.backend,
                                                    gen.progress)
+    floor, floor_source = tier_floor(get_task(task), checkpoints)
     selection = select_policies(checkpoints, task, recipe.algorithm, floor, floor_source)
     if reevaluated is not None:
         selection["reevaluated"] = reevaluated

@@ -26,11 +26,12 @@ from __future__ import annotations
 import itertools
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
 from mbbench.errors import MbbenchError
-from mbbench.tasks import TIER_BANDS, TIER_TARGETS, Task
+from mbbench.tasks import TIER_BANDS, TIER_GAP, TIER_TARGETS, Task
 
 SLOTS = ("expert", "expert", "intermediate", "intermediate", "weak", "weak")
 #: Where scale 0 comes from, as recorded in the selection (see :func:`tier_floor`).
@@ -97,15 +98,24 @@ def select_policies(checkpoints: Sequence[Checkpoint], task_name: str, algorithm
     candidate = _tier_candidates(checkpoints, task_name, fraction)
     seeds = sorted({seed for seed, _ in candidate})
     cost = {key: abs(fraction[c] - TIER_TARGETS[key[1]]) for key, c in candidate.items()}
-    chosen_seeds = min(_assignments(seeds),
-                       key=lambda a: (sum(cost[s, tier] for s, tier in zip(a, SLOTS, strict=True)),
-                                      a))
+
+    def rank(assignment: tuple[int, ...]) -> tuple:
+        """Tiers clearly apart first, then ordered at all, then nearest the targets."""
+        picked = [candidate[s, tier] for s, tier in zip(assignment, SLOTS, strict=True)]
+        check = tier_check({t: [fraction[c] for c, slot in zip(picked, SLOTS, strict=True)
+                                if slot == t] for t in TIER_TARGETS}, span=1.0)
+        return (not check["apart"], not check["ordered"],
+                sum(cost[s, tier] for s, tier in zip(assignment, SLOTS, strict=True)), assignment)
+
+    chosen_seeds = min(_assignments(seeds), key=rank)
     chosen = []
     for label, (seed, tier) in enumerate(zip(chosen_seeds, SLOTS, strict=True)):
         c = candidate[seed, tier]
         chosen.append(Chosen(label, tier, c.seed, c.step, c.return_mean, c.return_std,
                              round(float(fraction[c]), 6), c.weights, c.sha256,
                              f"{task_name}-{algorithm.lower()}-seed{c.seed}-step{c.step}"))
+    separation = tier_check({t: [c.fraction for c in chosen if c.tier == t]
+                             for t in TIER_TARGETS}, span=1.0)
     return {
         "policies": [asdict(c) for c in chosen],
         "scale": {"floor": low, "best": best,
@@ -114,7 +124,9 @@ def select_policies(checkpoints: Sequence[Checkpoint], task_name: str, algorithm
         "tier_bands": {k: [v[0], None if np.isinf(v[1]) else v[1]] for k, v in TIER_BANDS.items()},
         "tiers_met": all(TIER_BANDS[c.tier][0] <= c.fraction <= TIER_BANDS[c.tier][1]
                          for c in chosen),
-        "tiers_separated": _separated(chosen),
+        "tiers_separated": separation["ordered"],
+        "tiers_apart": separation["apart"],
+        "tier_gaps": separation["gaps"],
     }
 
 
@@ -166,10 +178,16 @@ def _assignments(seeds: Sequence[int]):
                 yield (*experts, *middles, *weaks)
 
 
-def _separated(chosen: Sequence[Chosen]) -> bool:
-    """Every expert above every intermediate above every weak policy (by mean return)."""
-    tiers = [[c.return_mean for c in chosen if c.tier == t] for t in TIER_TARGETS]
-    return all(min(upper) > max(lower) for upper, lower in itertools.pairwise(tiers))
+def tier_check(returns: dict[str, Sequence[float]], span: float) -> dict[str, Any]:
+    """Whether every expert's return is above every intermediate's, above every weak's
+    (``ordered``), and by at least ``TIER_GAP`` of the scale ``span`` (``apart``). ``gaps``:
+    lowest return of each tier minus the highest of the tier below, as a share of ``span``
+    (expert-intermediate, intermediate-weak)."""
+    tiers = [returns[t] for t in TIER_TARGETS]
+    gaps = [round(float((min(upper) - max(lower)) / span), 6)
+            for upper, lower in itertools.pairwise(tiers)]
+    return {"ordered": all(g > 0 for g in gaps), "apart": all(g >= TIER_GAP for g in gaps),
+            "gaps": gaps}
 
 
 def format_selection(selection: dict, normalised=None) -> str:
@@ -184,7 +202,11 @@ def format_selection(selection: dict, normalised=None) -> str:
             row += f"  {100 * normalised(p['return_mean']):>10.1f}"
         lines.append(row)
     verdict = "tiers met" if selection["tiers_met"] else "tiers NOT met (see the bands)"
-    verdict += ", separated" if selection["tiers_separated"] else ", NOT separated"
+    if selection.get("tiers_apart"):
+        verdict += ", clearly apart"
+    else:
+        verdict += ", separated" if selection["tiers_separated"] else ", NOT separated"
+        verdict += f" but gaps {selection.get('tier_gaps')} < {TIER_GAP} of the scale"
     lines.append(f"scale 0 = {selection['scale']['floor']:.1f} "
                  f"({selection['scale']['floor_source']}), 1 = {selection['scale']['best']:.1f};"
                  f" {verdict}")

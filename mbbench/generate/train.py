@@ -59,11 +59,14 @@ def read_progress(directory: str | Path) -> dict[str, Any] | None:
 
 
 def evaluate_policy(task: Task, recipe: Recipe, weights: str | Path,
-                    n_episodes: int | None = None, first_seed: int = EVAL_SEED) -> np.ndarray:
-    """Returns of the deterministic weights-only policy on ``n_episodes`` fixed seeds from
-    ``first_seed`` (default: the recipe's evaluation episodes from EVAL_SEED)."""
+                    n_episodes: int | None = None, first_seed: int = EVAL_SEED,
+                    sigma: float = 0.0) -> np.ndarray:
+    """Returns of the weights-only policy on ``n_episodes`` fixed seeds from ``first_seed``
+    (default: the recipe's evaluation episodes from EVAL_SEED). ``sigma = 0`` evaluates the
+    deterministic actor; the recipe's exploration sigma evaluates the behaviour policy that
+    generates the data (the actor plus the collection noise)."""
     n_episodes = recipe.eval_episodes if n_episodes is None else n_episodes
-    rollouts = run_episodes(task, load_policy(weights), first_seed=first_seed, sigma=0.0,
+    rollouts = run_episodes(task, load_policy(weights), first_seed=first_seed, sigma=sigma,
                             n_envs=min(recipe.collect_envs, n_episodes), n_episodes=n_episodes)
     return rollouts.data.episode_returns
 
