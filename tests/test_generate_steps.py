@@ -318,7 +318,8 @@ def test_collected_tiers_are_measured_on_the_data():
     data = make_toy_dataset()
     means = data.summary()["mean_return_per_label"]
     ranked = sorted(means, key=means.get, reverse=True)  # labels from best to worst
-    policies = [{"label": int(label), "tier": tier} for label, tier in zip(ranked, SLOTS)]
+    policies = [{"label": int(label), "tier": tier}
+                for label, tier in zip(ranked, SLOTS, strict=True)]
     low, high = min(means.values()), max(means.values())
     selection = {"policies": policies, "scale": {"floor": low, "best": high}}
     held = collected_tiers(data, selection)

@@ -24,8 +24,8 @@ from mbbench.data import Trajectories
 from mbbench.generate import manifest
 from mbbench.generate.collect import first_episode_seed
 from mbbench.generate.envs import register_task_envs
-from mbbench.generate.variants import build_variant
 from mbbench.generate.selection import tier_check
+from mbbench.generate.variants import build_variant
 from mbbench.provenance import GENERATOR_PACKAGES, git_commit, package_versions
 from mbbench.tasks import MIX_SEED, TIER_TARGETS, VARIANTS, dataset_id, get_task
 
