@@ -129,7 +129,7 @@ def _cmd_run(args: argparse.Namespace) -> None:
     rows = run_benchmark(
         names, catalog.resolve_many(args.dataset), _seeds(args), params, args.results,
         workers=args.workers, backend=args.backend, time_limit=args.time_limit,
-        force=args.force, progress=not args.quiet,
+        force=args.force, progress=not args.quiet, max_memory_gb=args.max_memory,
     )
     print(format_rows(rows))
     print(f"results: {args.results}")
@@ -193,7 +193,7 @@ def _cmd_generate(args: argparse.Namespace) -> None:
         from_zoo=Path(args.from_zoo) if args.from_zoo else None,
         export_zoo=Path(args.export_zoo) if args.export_zoo else None,
         workdir=Path(args.workdir) if args.workdir else default_workdir(),
-        progress=not args.quiet,
+        progress=not args.quiet, max_memory_gb=args.max_memory,
     )
     print(f"mbbench generate: {', '.join(gen.tasks)} ({gen.preset} preset, stage {gen.stage}); "
           f"work files under {gen.workdir}, datasets under {storage.datasets_root()}")
@@ -267,6 +267,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", default="loky", choices=["loky", "ray"],
                    help="joblib backend; ray needs the ray extra")
     p.add_argument("--time-limit", type=float, default=None, help="seconds per run")
+    p.add_argument("--max-memory", type=float, default=None, metavar="GB",
+                   help="stop a job whose worker's resident memory passes GB (a failed row); "
+                        "runs every job in a worker process")
     p.add_argument("--force", action="store_true", help="recompute rows already in the store")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -295,6 +298,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--export-zoo", metavar="DIR",
                    help="after select, copy the chosen policies into this zoo folder")
     p.add_argument("--workdir", help="work files (default runs/generate or $MBBENCH_WORKDIR)")
+    p.add_argument("--max-memory", type=float, default=None, metavar="GB",
+                   help="stop a job whose worker's resident memory passes GB")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
     p = add("verify", _cmd_verify, "check local datasets against a datasets.json manifest")

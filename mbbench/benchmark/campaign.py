@@ -8,14 +8,14 @@ from pathlib import Path
 from typing import Any
 
 from mbbench import catalog, storage
-from mbbench.benchmark.evaluate import Job, run_job
+from mbbench.benchmark.evaluate import Job, failed_job, run_job
 from mbbench.benchmark.labels import LabelStore
 from mbbench.benchmark.results import ResultStore
 from mbbench.benchmark.rows import ResultRow
 from mbbench.errors import MbbenchError
 from mbbench.methods.base import ClusteringMethod, coerce_params
 from mbbench.methods.registry import get_method
-from mbbench.parallel import run_parallel
+from mbbench.parallel import Crashed, run_parallel
 
 DEFAULT_RESULTS = Path("runs/results.jsonl")
 
@@ -58,12 +58,14 @@ def run_benchmark(
     time_limit: float | None = None,
     force: bool = False,
     progress: bool = True,
+    max_memory_gb: float | None = None,
 ) -> list[ResultRow]:
     """Evaluate every (method, dataset, seed); return the rows of this run, cached ones too.
 
     Rows already in ``results`` with status ok are not recomputed unless ``force``; every new
     row is appended to ``results`` as soon as it arrives, after its labels are written to the
-    store's ``.labels`` folder (None: keep rows in memory only).
+    store's ``.labels`` folder (None: keep rows in memory only). A job whose worker process
+    dies (``workers > 1`` or ``max_memory_gb``) becomes a failed row naming why.
     """
     classes = [get_method(m) if isinstance(m, str) else m for m in methods]
     params = params or {}
@@ -87,8 +89,12 @@ def run_benchmark(
                 # The class itself travels to the worker, so methods registered at run time (in
                 # a script or a test) work there too; joblib pickles importable ones by name.
                 jobs.append(Job(cls, dataset, seed, method_params, time_limit))
-    for row, labels in run_parallel(run_job, jobs, workers=workers, backend=backend,
-                                    progress=progress, desc="evaluating"):
+    for outcome in run_parallel(run_job, jobs, workers=workers, backend=backend,
+                                progress=progress, desc="evaluating",
+                                max_memory_gb=max_memory_gb):
+        if isinstance(outcome, Crashed):  # the worker died: a failed row, the run goes on
+            outcome = failed_job(outcome.job, outcome.reason)
+        row, labels = outcome
         if store is not None:
             if labels is not None:
                 label_store.save(row, labels)

@@ -150,11 +150,17 @@ def run_job(job: Job) -> Outcome:
     try:
         data = _load_cached(catalog.canonical_id(job.dataset))
     except MbbenchError as exc:
-        name = job.method if isinstance(job.method, str) else job.method.name
-        row = ResultRow(method=name, dataset=job.dataset, seed=job.seed, params=job.params,
-                        error=f"dataset: {exc}", **_provenance())
-        return Outcome(row, None)
+        return failed_job(job, f"dataset: {exc}")
     return measure(job.method, data, job.seed, job.params, job.time_limit)
+
+
+def failed_job(job: Job, reason: str) -> Outcome:
+    """The failed row of a job that produced none itself (its dataset would not load, or its
+    worker process died)."""
+    name = job.method if isinstance(job.method, str) else job.method.name
+    row = ResultRow(method=name, dataset=job.dataset, seed=job.seed, params=job.params,
+                    error=reason, **_provenance())
+    return Outcome(row, None)
 
 
 # ---------------------------------------------------------------------- internals

@@ -30,7 +30,7 @@ from mbbench.atomic import read_json, write_json_atomic
 from mbbench.generate.collect import check_policy_file
 from mbbench.generate.selection import Checkpoint, contenders, tier_floor
 from mbbench.generate.train import evaluate_policy
-from mbbench.parallel import run_parallel
+from mbbench.parallel import completed, run_parallel
 from mbbench.tasks import CONFIRM_SEED, get_task
 
 CACHE = "confirm.json"
@@ -66,7 +66,8 @@ def _protocol(recipe) -> dict[str, Any]:
 
 def confirm_returns(checkpoints: Sequence[Checkpoint], task: str, preset: str,
                     folder: str | Path, workers: int = 1, backend: str = "loky",
-                    progress: bool = False) -> tuple[list[Checkpoint], dict[str, Any]]:
+                    progress: bool = False, max_memory_gb: float | None = None
+                    ) -> tuple[list[Checkpoint], dict[str, Any]]:
     """``checkpoints`` with every contender's return replaced by its behaviour-policy return,
     and the record of what was measured (for the selection's metadata). Where the untrained
     networks set the tier floor, they are measured the same way, so both ends of the scale and
@@ -88,8 +89,11 @@ def confirm_returns(checkpoints: Sequence[Checkpoint], task: str, preset: str,
         if not todo:
             break
         jobs = [ConfirmJob(task, preset, c.weights, c.sha256) for c in todo]
-        for result in run_parallel(evaluate_checkpoint, jobs, workers=workers, backend=backend,
-                                   progress=progress, desc="re-evaluate contenders"):
+        results = run_parallel(evaluate_checkpoint, jobs, workers=workers, backend=backend,
+                               progress=progress, desc="measure contenders",
+                               max_memory_gb=max_memory_gb)
+        for result in completed(results, f"{task} select",
+                                lambda job: f"checkpoint {Path(job.weights).name}"):
             measured[result["sha256"]] = result
             write_json_atomic(path, measured)
     rows = [{"seed": c.seed, "step": c.step, "training_return_mean": c.return_mean,

@@ -33,7 +33,7 @@ from mbbench.generate.mix import format_collected_tiers, mix_task
 from mbbench.generate.selection import Checkpoint, format_selection, select_policies, tier_floor
 from mbbench.generate.train import TrainJob, read_progress, train_seed
 from mbbench.generate.zoo import export_to_zoo, selection_from_zoo
-from mbbench.parallel import run_parallel
+from mbbench.parallel import completed, run_parallel
 from mbbench.tasks import TASKS, check_preset, get_task
 
 STAGES = ("train", "select", "collect", "mix")
@@ -67,6 +67,7 @@ class Generation:
     export_zoo: Path | None = None
     workdir: Path = field(default_factory=default_workdir)
     progress: bool = True
+    max_memory_gb: float | None = None  # stop a job whose worker passes this resident memory
 
     def __post_init__(self) -> None:
         check_preset(self.preset)
@@ -127,8 +128,10 @@ def _train(gen: Generation) -> None:
     jobs = [TrainJob(task, gen.preset, seed, str(gen.folder(task) / "train" / f"seed-{seed}"),
                      progress=gen.progress and gen.workers == 1)
             for task in gen.tasks for seed in range(get_task(task).recipe(gen.preset).n_seeds)]
-    for _ in run_parallel(train_seed, jobs, workers=gen.workers, backend=gen.backend,
-                          progress=gen.progress, desc="train seeds"):
+    for _ in completed(run_parallel(train_seed, jobs, workers=gen.workers, backend=gen.backend,
+                                    progress=gen.progress, desc="train seeds",
+                                    max_memory_gb=gen.max_memory_gb),
+                       "train", lambda job: f"{job.task} seed {job.seed}"):
         pass
 
 
@@ -148,7 +151,7 @@ def _select(gen: Generation, task: str, report) -> dict:
     if recipe.select_episodes:
         checkpoints, reevaluated = confirm_returns(checkpoints, task, gen.preset,
                                                    gen.folder(task), gen.workers, gen.backend,
-                                                   gen.progress)
+                                                   gen.progress, gen.max_memory_gb)
     floor, floor_source = tier_floor(get_task(task), checkpoints)
     selection = select_policies(checkpoints, task, recipe.algorithm, floor, floor_source)
     if reevaluated is not None:
@@ -178,8 +181,10 @@ def _collect_jobs(gen: Generation, task: str, selection: dict) -> list[CollectJo
 def _collect(gen: Generation) -> None:
     jobs = [job for task in gen.tasks
             for job in _collect_jobs(gen, task, _read_selection(gen, task))]
-    for _ in run_parallel(collect_behaviour, jobs, workers=gen.workers, backend=gen.backend,
-                          progress=gen.progress, desc="collect behaviours"):
+    for _ in completed(run_parallel(collect_behaviour, jobs, workers=gen.workers,
+                                    backend=gen.backend, progress=gen.progress,
+                                    desc="collect behaviours", max_memory_gb=gen.max_memory_gb),
+                       "collect", lambda job: f"{job.task} behaviour {job.label}"):
         pass
 
 

@@ -1,0 +1,79 @@
+"""A worker killed by the OS (or by a memory limit) is one failed row; the run goes on."""
+
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from mbbench.benchmark.campaign import run_benchmark
+from mbbench.benchmark.results import ResultStore
+from mbbench.errors import MbbenchError
+from mbbench.methods import ClusteringMethod
+from mbbench.parallel import Crashed, completed, describe_crash, run_parallel
+
+pytestmark = pytest.mark.slow  # worker processes are started and killed
+
+
+class KillsItsWorker(ClusteringMethod):
+    """Dies the way an out-of-memory kill looks from outside: SIGKILL, no exception."""
+
+    name = "kills-its-worker"
+
+    def fit_predict(self, data, n_clusters=None, seed=0):
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+class EatsMemory(ClusteringMethod):
+    name = "eats-memory"
+
+    def fit_predict(self, data, n_clusters=None, seed=0):
+        hog = [np.ones(64 * 1024 * 1024 // 8) for _ in range(40)]  # 40 x 64 MB, touched
+        return np.zeros(data.n_episodes + 0 * len(hog), dtype=int)
+
+
+def test_a_killed_worker_is_a_failed_row_and_a_rerun_retries_only_it(tmp_path):
+    results = tmp_path / "r.jsonl"
+    rows = run_benchmark([KillsItsWorker, "kmeans-taat", "gmm-bic-taat"], ["toy", "toy-noisy"],
+                         [0], results=results, workers=2, progress=False)
+    by_key = {(r.method, r.dataset): r for r in rows}
+    assert len(rows) == 6
+    for dataset in ("mbbench/toy/default-mixed-v0", "mbbench/toy/default-noisy-v0"):
+        killed = by_key["kills-its-worker", dataset]
+        assert killed.status == "failed"
+        assert "worker killed by signal 9 (SIGKILL), probably out of memory" in killed.error
+        assert by_key["kmeans-taat", dataset].ok and by_key["gmm-bic-taat", dataset].ok
+    assert len(ResultStore(results).read()) == 6  # every row written, the failed ones too
+    again = run_benchmark([KillsItsWorker, "kmeans-taat", "gmm-bic-taat"], ["toy", "toy-noisy"],
+                          [0], results=results, workers=2, progress=False)
+    assert sorted(r.method for r in again if not r.cached) == ["kills-its-worker"] * 2
+
+
+def test_the_memory_limit_stops_a_runaway_job_before_the_os_does(tmp_path):
+    rows = run_benchmark([EatsMemory, "kmeans-taat"], ["toy"], [0], results=None, workers=1,
+                         max_memory_gb=1.0, progress=False)
+    by_method = {r.method: r for r in rows}
+    assert "passed --max-memory 1 GB" in by_method["eats-memory"].error
+    assert by_method["kmeans-taat"].ok
+
+
+def _square_or_die(x):
+    if x == 3:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return x * x
+
+
+def test_the_runner_isolates_the_culprit_among_jobs_in_flight():
+    out = list(run_parallel(_square_or_die, list(range(8)), workers=2, progress=False))
+    crashed = [r for r in out if isinstance(r, Crashed)]
+    assert sorted(r for r in out if not isinstance(r, Crashed)) == [0, 1, 4, 16, 25, 36, 49]
+    assert [c.job for c in crashed] == [3] and "signal 9" in crashed[0].reason
+    with pytest.raises(MbbenchError, match=r"squares: job 3: worker killed by signal 9.*1 job"):
+        list(completed(run_parallel(_square_or_die, list(range(5)), workers=2, progress=False),
+                       "squares", lambda job: f"job {job}"))
+
+
+def test_crash_reasons_name_the_signal_or_exit_code():
+    assert "signal 11 (SIGSEGV)" in describe_crash(RuntimeError("codes are {SIGSEGV(-11)}"))
+    assert "exited with code 3" in describe_crash(RuntimeError("codes are {EXIT(3)}"))
+    assert "--max-memory 2 GB" in describe_crash(RuntimeError("{EXIT(86)}"), 2.0)
