@@ -160,7 +160,11 @@ def _results_files(given: list[str] | None) -> list[str]:
 def _cmd_leaderboard(args: argparse.Namespace) -> None:
     from mbbench.leaderboard import publish
 
-    target = publish(_results_files(args.results), args.out, note=args.note)
+    manifest = args.manifest
+    if manifest is None and Path("zoo/datasets.json").is_file():
+        manifest = "zoo/datasets.json"
+    target = publish(_results_files(args.results), args.out, note=args.note,
+                     manifest_path=manifest if manifest != "none" else None)
     print(f"wrote {target}")
     if args.print:
         print(target.read_text())
@@ -284,6 +288,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="leaderboard", help="folder for README.md and the figure")
     p.add_argument("--print", action="store_true", help="also print the markdown")
     p.add_argument("--note", help="a sentence shown at the top of the page")
+    p.add_argument("--manifest", help="datasets manifest whose current versions decide which "
+                                      "rows are stale (default zoo/datasets.json if present; "
+                                      "'none' to skip)")
 
     p = add("generate", _cmd_generate,
             "train behaviour policies, select tiers, collect rollouts, build the datasets")

@@ -19,6 +19,7 @@ from mbbench.atomic import atomic_path, write_text_atomic
 from mbbench.benchmark.results import ResultStore, latest_rows
 from mbbench.benchmark.rows import ResultRow
 from mbbench.errors import MbbenchError
+from mbbench.generate.manifest import current_entries, read_manifest
 from mbbench.methods.registry import available_methods
 from mbbench.tasks import TASKS, VARIANTS
 
@@ -48,6 +49,19 @@ PAPER_COLUMNS = (
     ("imbalanced", "behaviour-aware", "imbalanced"),
     ("noisy", "behaviour-aware", "noisy"),
 )
+
+
+def split_stale(rows: Sequence[ResultRow], entries: dict[str, dict[str, Any]]
+                ) -> tuple[list[ResultRow], list[ResultRow]]:
+    """(current, stale): a row is stale when the manifest's current version of its dataset
+    (same task, preset and variant) has other bytes than the ones it was measured on."""
+    current = {(e.get("task"), e.get("preset"), e.get("variant")): e["sha256"]
+               for e in current_entries(entries).values()}
+    fresh, stale = [], []
+    for row in rows:
+        sha = current.get((row.task, row.preset, row.variant))
+        (stale if sha is not None and sha != row.dataset_sha256 else fresh).append(row)
+    return fresh, stale
 
 
 def load_rows(paths: Sequence[str | Path]) -> list[ResultRow]:
@@ -223,9 +237,44 @@ def _ours(grid: _Grid, task: str, method: str, variant: str) -> str:
     return "—"
 
 
+def _datasets_table(entries: dict[str, dict[str, Any]]) -> list[str]:
+    """Per task and preset: the current dataset version and whether its tiers hold."""
+    body = []
+    for dataset_id, entry in sorted(current_entries(entries).items()):
+        if entry.get("variant") != "mixed":
+            continue
+        held = entry.get("collected_tiers")
+        if held is None:
+            in_data = "not recorded"
+        else:
+            gaps = ", ".join(f"{g:+.3f}" for g in held["gaps"])
+            verdict = ("hold, clearly apart" if held["apart"] else
+                       "ordered, **not clearly apart**" if held["ordered"] else "**do not hold**")
+            in_data = f"{verdict} (gaps {gaps})"
+        met = {True: "yes", False: "**missed** (see zoo/README.md)", None: "—"}[
+            entry.get("tiers_met")]
+        version = dataset_id.rsplit("-v", 1)[1]
+        body.append([f"{entry.get('task')} ({entry.get('preset')})", f"v{version}", met,
+                     in_data])
+    return _table(["task", "version", "tier bands met (selection)",
+                   "tiers in the collected data"], body)
+
+
+def _stale_table(stale: Sequence[ResultRow]) -> list[str]:
+    counts: dict[str, int] = defaultdict(int)
+    for row in stale:
+        counts[row.dataset] += 1
+    return _table(["dataset (old version)", "rows"],
+                  [[name, str(n)] for name, n in sorted(counts.items())])
+
+
 def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
-                    sources: Sequence[str] = (), note: str | None = None) -> str:
-    """The leaderboard page for ``rows`` (use :func:`latest_rows` first)."""
+                    sources: Sequence[str] = (), note: str | None = None,
+                    manifest: dict[str, dict[str, Any]] | None = None) -> str:
+    """The leaderboard page for ``rows`` (use :func:`latest_rows` first). With the datasets
+    ``manifest``, rows measured on an older version of a dataset are listed as stale and kept
+    out of every table and average, and the page opens with each dataset's tier status."""
+    rows, stale = split_stale(rows, manifest or {})
     if not rows:
         raise MbbenchError("no result rows to build a leaderboard from")
     grid = _Grid(rows)
@@ -245,6 +294,13 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
     ]
     if note:
         lines += [f"> {note}", ""]
+    if manifest:
+        lines += ["## Datasets", "",
+                  "Current version of each standard dataset (`zoo/datasets.json`), whether its "
+                  "selection met the tier bands, and whether the tiers hold in the collected "
+                  "data: every expert's mean collected return above every intermediate's, above "
+                  "every weak's, by at least 5% of the tier scale (gaps: expert-intermediate, "
+                  "intermediate-weak).", ""] + _datasets_table(manifest) + [""]
     for variant in grid.variants():
         lines += [f"## ARI: {variant}", ""] + _ari_table(grid, variant) + [""]
     if figure:
@@ -260,6 +316,11 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
               "Our datasets are regenerated with other policies (see `mbbench/tasks.py`), so "
               "the numbers compare methods, not datasets.", ""]
     lines += _paper_table(grid) + [""]
+    if stale:
+        lines += ["## Stale rows", "",
+                  f"{len(stale)} rows were measured on an older version of their dataset; they "
+                  "are in no table or average above. Rerun them on the current version.", ""]
+        lines += _stale_table(stale) + [""]
     if grid.failures:
         lines += ["## Failed runs", ""]
         lines += _table(["method", "dataset", "seed", "reason"], [
@@ -306,15 +367,20 @@ def render_figure(rows: Sequence[ResultRow], path: str | Path) -> Path:
     return path
 
 
-def publish(results: Sequence[str | Path], out_dir: str | Path, note: str | None = None) -> Path:
-    """Write ``out_dir/README.md`` and its figure from the given results files."""
+def publish(results: Sequence[str | Path], out_dir: str | Path, note: str | None = None,
+            manifest_path: str | Path | None = None) -> Path:
+    """Write ``out_dir/README.md`` and its figure from the given results files (rows on an
+    older dataset version than ``manifest_path`` records are listed as stale)."""
+    entries = read_manifest(manifest_path) if manifest_path is not None else {}
     rows = load_rows(results)
     out_dir = Path(out_dir)
-    has_ok = any(r.ok for r in rows)
+    current, _ = split_stale(rows, entries)
+    has_ok = any(r.ok for r in current)
     if has_ok:
-        render_figure(rows, out_dir / FIGURE_NAME)
+        render_figure(current, out_dir / FIGURE_NAME)
     text = render_markdown(rows, FIGURE_NAME if has_ok else None,
-                           sources=[Path(p).name for p in results], note=note)
+                           sources=[Path(p).name for p in results], note=note,
+                           manifest=entries)
     target = out_dir / "README.md"
     write_text_atomic(target, text + "\n")
     return target

@@ -208,8 +208,14 @@ def check_preset(preset: str) -> str:
     return preset
 
 
-def dataset_id(task: str, preset: str, variant: str) -> str:
-    """The Minari id of a benchmark dataset."""
+def dataset_name(task: str, preset: str, variant: str) -> str:
+    """The Minari id of a benchmark dataset without its ``-vN`` version."""
     if variant not in VARIANTS:
         raise MbbenchError(f"unknown variant {variant!r}; known variants: {', '.join(VARIANTS)}")
-    return f"mbbench/{get_task(task).name}/{preset}-{variant}-v0"
+    return f"mbbench/{get_task(task).name}/{preset}-{variant}"
+
+
+def dataset_id(task: str, preset: str, variant: str, version: int = 0) -> str:
+    """The Minari id of a benchmark dataset; the version goes up whenever its bytes change
+    (see :func:`mbbench.generate.manifest.version_for`)."""
+    return f"{dataset_name(task, preset, variant)}-v{version}"

@@ -81,3 +81,30 @@ def test_leaderboard_errors(tmp_path):
         load_rows([tmp_path / "missing.jsonl"])
     with pytest.raises(MbbenchError, match="no result rows"):
         render_markdown([])
+
+
+def test_rows_on_an_old_dataset_version_are_stale_and_never_averaged():
+    def row(sha, ari, seed, version):
+        return ResultRow(method="kmeans-taat", track="given-k", seed=seed, status="ok",
+                         dataset=f"mbbench/hopper/standard-mixed-v{version}", task="hopper",
+                         preset="standard", variant="mixed", dataset_sha256=sha, ari=ari,
+                         ari_episode=ari, nmi=1.0, k_estimated=6, k_true=6, time_s=1.0)
+
+    entries = {
+        "mbbench/hopper/standard-mixed-v0": {
+            "sha256": "old", "task": "hopper", "preset": "standard", "variant": "mixed",
+            "superseded_by": "mbbench/hopper/standard-mixed-v1"},
+        "mbbench/hopper/standard-mixed-v1": {
+            "sha256": "new", "task": "hopper", "preset": "standard", "variant": "mixed",
+            "tiers_met": False,
+            "collected_tiers": {"ordered": True, "apart": True, "gaps": [0.2, 0.3]}},
+    }
+    rows = [row("old", 0.1, 0, 0), row("old", 0.1, 1, 0), row("new", 0.9, 0, 1),
+            row("new", 0.7, 1, 1)]
+    text = render_markdown(rows, figure=None, manifest=entries)
+    assert "| hopper (standard) | 0.800 ± 0.100 |" in text  # the v0 rows are not averaged in
+    assert "## Stale rows" in text and "| mbbench/hopper/standard-mixed-v0 | 2 |" in text
+    datasets = text.split("## Datasets")[1].split("##")[0]
+    assert ("| hopper (standard) | v1 | **missed** (see zoo/README.md) | hold, clearly apart "
+            "(gaps +0.200, +0.300) |") in datasets
+    assert "## Stale rows" not in render_markdown(rows[2:], figure=None, manifest=entries)

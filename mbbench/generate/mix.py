@@ -11,6 +11,7 @@ produced which outputs, so rerunning skips datasets that are already in place.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -27,16 +28,20 @@ from mbbench.generate.envs import register_task_envs
 from mbbench.generate.selection import tier_check
 from mbbench.generate.variants import build_variant
 from mbbench.provenance import GENERATOR_PACKAGES, git_commit, package_versions
-from mbbench.tasks import MIX_SEED, TIER_TARGETS, VARIANTS, dataset_id, get_task
+from mbbench.tasks import MIX_SEED, TIER_TARGETS, VARIANTS, dataset_name, get_task
 
 
 def mix_task(task_name: str, preset: str, selection: dict, collected: list[dict],
-             npz_paths: list[Path], record_file: Path) -> dict[str, str]:
-    """Build and store the three variants unless ``record_file`` shows they are in place."""
+             npz_paths: list[Path], record_file: Path,
+             reference_manifests: Sequence[Path] = ()) -> dict[str, str]:
+    """Build and store the three variants unless ``record_file`` shows they are in place.
+
+    Each variant's id gets the version its bytes have in the local manifest or in
+    ``reference_manifests`` (the committed ``zoo/datasets.json``), or the next free one."""
     inputs = [c["sha256"] for c in collected]
-    ids = {v: dataset_id(task_name, preset, v) for v in VARIANTS}
-    if _up_to_date(record_file, inputs, ids):
+    if _up_to_date(record_file, inputs):
         return read_json(record_file)["outputs"]
+    known = [manifest.read_manifest()] + [manifest.read_manifest(p) for p in reference_manifests]
     task = get_task(task_name)
     register_task_envs(task)  # the env spec goes into the Minari metadata
     parts = [read_d4rl_file(p) for p in npz_paths]
@@ -53,12 +58,15 @@ def mix_task(task_name: str, preset: str, selection: dict, collected: list[dict]
         data = build_variant(mixed, variant, np.random.default_rng([MIX_SEED, index]))
         kept = np.asarray(data.metadata.get("source_episodes", np.arange(mixed.n_episodes)))
         data = data.with_metadata(episode_seeds=seeds[kept].tolist())
-        storage.save_dataset(data, ids[variant], overwrite=True,
+        name = dataset_name(task_name, preset, variant)
+        target = f"{name}-v{manifest.version_for(name, data.sha256(), known)}"
+        storage.save_dataset(data, target, overwrite=True,
                              description=_description(task_name, preset, variant))
-        summary = storage.read_summary(ids[variant])
-        manifest.update_manifest({ids[variant]: manifest.manifest_entry(
-            ids[variant], summary, {"task": task_name, "preset": preset, "variant": variant})})
-        outputs[ids[variant]] = summary["sha256"]
+        summary = storage.read_summary(target)
+        manifest.update_manifest({target: manifest.manifest_entry(
+            target, summary, {"task": task_name, "preset": preset, "variant": variant,
+                              **tier_summary(selection, held)})})
+        outputs[target] = summary["sha256"]
     write_json_atomic(record_file, {"inputs": inputs, "outputs": outputs,
                                     "collected_tiers": held})
     return outputs
@@ -77,15 +85,23 @@ def collected_tiers(data: Trajectories, selection: dict) -> dict[str, Any]:
     return {**check, "mean_return_per_label": {int(k): float(v) for k, v in means.items()}}
 
 
-def _up_to_date(record_file: Path, inputs: list[str], ids: dict[str, str]) -> bool:
+def _up_to_date(record_file: Path, inputs: list[str]) -> bool:
     if not record_file.is_file():
         return False
     record = read_json(record_file)
     if record.get("inputs") != inputs:
         return False
     outputs = record.get("outputs", {})
-    return all(storage.exists(i) and storage.read_summary(i)["sha256"] == outputs.get(i)
-               for i in ids.values())
+    return len(outputs) == len(VARIANTS) and all(
+        storage.exists(i) and storage.read_summary(i)["sha256"] == sha
+        for i, sha in outputs.items())
+
+
+def tier_summary(selection: dict, held: dict[str, Any]) -> dict[str, Any]:
+    """What the manifest (and so the leaderboard's top) says about a dataset's tiers."""
+    return {"tiers_met": selection.get("tiers_met"),
+            "tiers_separated": selection.get("tiers_separated"),
+            "collected_tiers": {k: held[k] for k in ("ordered", "apart", "gaps")}}
 
 
 def _metadata(task_name: str, preset: str, selection: dict) -> dict[str, Any]:

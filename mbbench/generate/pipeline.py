@@ -197,5 +197,12 @@ def _mix(gen: Generation, task: str) -> dict[str, str]:
             raise MbbenchError(f"{task}: behaviour {job.label} not collected for the current "
                                f"selection ({job.out}); run `--stage collect` first")
         records.append(json.loads(record_path(job.out).read_text()))
-    return mix_task(task, gen.preset, selection, records,
-                    [Path(j.out) for j in jobs], gen.folder(task) / "mix.json")
+    zoos = [z / manifest.FILENAME for z in (gen.from_zoo, gen.export_zoo) if z is not None]
+    return mix_task(task, gen.preset, selection, records, [Path(j.out) for j in jobs],
+                    gen.folder(task) / "mix.json", zoos or _committed_manifest())
+
+
+def _committed_manifest() -> list[Path]:
+    """The checkout's ``zoo/datasets.json``, whose versions a regeneration continues."""
+    path = Path(__file__).resolve().parents[2] / "zoo" / manifest.FILENAME
+    return [path] if path.is_file() else []
