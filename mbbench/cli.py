@@ -171,21 +171,11 @@ def _cmd_leaderboard(args: argparse.Namespace) -> None:
 
 
 def _cmd_demo(args: argparse.Namespace) -> None:
-    from mbbench.benchmark.campaign import run_benchmark
-    from mbbench.leaderboard import publish
-    from mbbench.methods.registry import available_methods
+    from mbbench.demo import run_demo
 
-    out = Path(args.out)
-    results = out / "results.jsonl"
-    datasets = ["toy", "toy-imbalanced", "toy-noisy"]
-    print(f"mbbench demo: {len(available_methods())} methods x {len(datasets)} built-in toy "
-          f"datasets x {args.seeds} seeds -> {results}")
-    run_benchmark(list(available_methods()), datasets, list(range(args.seeds)), results=results,
-                  workers=args.workers, progress=True)
-    target = publish([results], out)
-    ari_tables = target.read_text().split("![ARI per dataset")[0]
-    print(ari_tables.rstrip())
-    print(f"\nfull leaderboard: {target} (figure: {out / 'ari.png'})")
+    seeds = args.seeds if args.seeds is not None else (2 if args.toy else 1)
+    run_demo(args.out, zoo=args.zoo, episodes=args.episodes, seeds=seeds,
+             workers=args.workers, toy=args.toy)
 
 
 def _cmd_generate(args: argparse.Namespace) -> None:
@@ -314,9 +304,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--manifest", help="manifest file (default <datasets root>/datasets.json; "
                                       "the committed standard one is zoo/datasets.json)")
 
-    p = add("demo", _cmd_demo, "run every method on the built-in toy datasets, print the board")
-    p.add_argument("--seeds", type=int, default=2)
+    p = add("demo", _cmd_demo, "regenerate a reduced Hopper from the zoo, run every method on "
+                               "it, print the board beside the paper's numbers")
+    p.add_argument("--toy", action="store_true",
+                   help="the toy-only demo instead (3 built-in toy datasets, 2 seeds)")
+    p.add_argument("--episodes", type=int, default=20, help="episodes per behaviour policy")
+    p.add_argument("--seeds", type=int, default=None, help="seeds (default 1; toy 2)")
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--zoo", default="zoo", help="policy zoo to collect from")
     p.add_argument("--out", default="runs/demo", help="folder for results and leaderboard")
     return parser
 

@@ -5,6 +5,7 @@ import sys
 import pytest
 
 from mbbench.benchmark.campaign import run_benchmark
+from mbbench import storage
 from mbbench.benchmark.results import ResultStore
 from mbbench.benchmark.rows import ResultRow
 from mbbench.cli import main
@@ -120,11 +121,33 @@ def test_ray_backend_without_ray_is_a_clear_error(monkeypatch):
 
 
 @pytest.mark.slow
-def test_demo_runs_every_method_and_prints_the_board(tmp_path, capsys):
+def test_demo_on_real_data_regenerates_hopper_from_the_zoo(tmp_path, capsys, datasets_root):
+    from pathlib import Path
+
+    from mbbench.methods import available_methods
+
+    zoo = Path(__file__).resolve().parents[1] / "zoo"
+    out = tmp_path / "demo"
+    assert main(["demo", "--episodes", "5", "--zoo", str(zoo), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "## ARI: mixed" in printed and "## ARI: imbalanced" in printed
+    assert "Beside the paper (Table 1, Hopper" in printed and "KM+TAAT" in printed
+    rows = ResultStore(out / "results.jsonl").read()
+    assert len(rows) == 2 * len(available_methods()) and all(r.ok for r in rows)
+    assert {r.dataset for r in rows} == {"mbbench/hopper/demo-mixed-v0",
+                                         "mbbench/hopper/demo-imbalanced-v0"}
+    mixed = storage.load_dataset("mbbench/hopper/demo-mixed-v0")
+    assert mixed.n_episodes == 30 and sorted(set(mixed.labels)) == list(range(6))
+    assert main(["demo", "--episodes", "5", "--zoo", str(zoo), "--out", str(out)]) == 0
+    assert len(ResultStore(out / "results.jsonl").read()) == len(rows)  # rerun: all cached
+
+
+@pytest.mark.slow
+def test_toy_demo_runs_every_method_and_prints_the_board(tmp_path, capsys):
     from mbbench.methods import available_methods
 
     out = tmp_path / "demo"
-    assert main(["demo", "--seeds", "1", "--out", str(out)]) == 0
+    assert main(["demo", "--toy", "--seeds", "1", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     for variant in ("mixed", "imbalanced", "noisy"):
         assert f"## ARI: {variant}" in printed
