@@ -4,8 +4,8 @@ import sys
 
 import pytest
 
-from mbbench.benchmark.campaign import run_benchmark
 from mbbench import storage
+from mbbench.benchmark.campaign import run_benchmark
 from mbbench.benchmark.results import ResultStore
 from mbbench.benchmark.rows import ResultRow
 from mbbench.cli import main
