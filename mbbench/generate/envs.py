@@ -20,6 +20,11 @@ _REGISTERED_ROBOTICS = False
 def register_task_envs(task: Task) -> None:
     """Make ``task.env_id`` known to ``gym.make`` / ``gym.spec`` (Adroit needs this)."""
     global _REGISTERED_ROBOTICS
+    if task.domain == "toy":
+        from mbbench.generate.point_mass import register_point_mass
+
+        register_point_mass()
+        return
     if task.domain != "hand" or _REGISTERED_ROBOTICS:
         return
     try:
@@ -37,8 +42,6 @@ def register_task_envs(task: Task) -> None:
 
 def make_env(task: Task) -> gym.Env:
     """One environment of ``task``, with its registered time limit."""
-    if task.domain == "toy":
-        raise MbbenchError("the toy task has no simulator; its datasets are built on the fly")
     register_task_envs(task)
     try:
         return gym.make(task.env_id)

@@ -47,6 +47,14 @@ class ToyConfig:
     seed: int = 0  # seed of the one numpy Generator every draw comes from
 
 
+def point_mass_step(pos: np.ndarray, vel: np.ndarray, action: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """One step of the toy's dynamics (vectorised over any leading axes); shared by the dataset
+    rollout below and the online environment :mod:`mbbench.generate.point_mass`."""
+    vel = 0.8 * vel + 0.2 * (action - SPRING * pos)
+    return pos + 0.1 * vel, vel
+
+
 def behaviour_biases(config: ToyConfig) -> np.ndarray:
     """[K, d] biases: the K lattice points nearest the origin, spaced ``separation`` apart."""
     k, d = config.n_behaviours, config.act_dim
@@ -120,8 +128,7 @@ def _rollout(
     for t in range(t_max):
         noise = rng.standard_normal((n_ep, d)) * sigma[:, None]
         a = np.clip(bias - gain[:, None] * pos - 0.5 * vel + noise, -1.0, 1.0)
-        vel = 0.8 * vel + 0.2 * (a - SPRING * pos)
-        pos = pos + 0.1 * vel
+        pos, vel = point_mass_step(pos, vel, a)
         act[t] = a
         obs[t + 1] = np.concatenate([pos, vel], axis=1)
         length += alive
