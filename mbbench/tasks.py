@@ -34,6 +34,8 @@ CONFIRM_SEED = 2_000_000
 #: Behaviour ``label`` collects its episodes with seeds COLLECT_SEED + label * SEED_STRIDE + j.
 COLLECT_SEED = 100_000_000
 SEED_STRIDE = 10_000_000
+#: Downstream policies are evaluated online on seeds DOWNSTREAM_EVAL_SEED, ... (disjoint).
+DOWNSTREAM_EVAL_SEED = 3_000_000
 #: Root of the variant generators: variant i uses default_rng([MIX_SEED, i]).
 MIX_SEED = 20_240_721
 #: Target share of the tier scale per tier (the selection takes the nearest checkpoints) and

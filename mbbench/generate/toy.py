@@ -45,6 +45,11 @@ class ToyConfig:
     min_length: int = 60  # shortest episode horizon
     max_length: int = 140  # longest episode horizon
     seed: int = 0  # seed of the one numpy Generator every draw comes from
+    layout: str = "lattice"  # "lattice": biases around the origin, the clustering benchmark;
+    #                          "tiered": tier t's pair sits t * separation along one axis with
+    #                          gains falling by tier, so the experts hold the mass at the
+    #                          origin best and averaging the behaviours (what BC on the mix
+    #                          learns) is worse than the experts: the downstream toy
 
 
 def point_mass_step(pos: np.ndarray, vel: np.ndarray, action: np.ndarray
@@ -56,8 +61,17 @@ def point_mass_step(pos: np.ndarray, vel: np.ndarray, action: np.ndarray
 
 
 def behaviour_biases(config: ToyConfig) -> np.ndarray:
-    """[K, d] biases: the K lattice points nearest the origin, spaced ``separation`` apart."""
+    """[K, d] biases: the K lattice points nearest the origin, spaced ``separation`` apart, or
+    for ``layout="tiered"`` the pairs of each tier ``tier * separation`` along the first axis
+    (partners ``separation * pair_closeness / 2`` apart along the second)."""
     k, d = config.n_behaviours, config.act_dim
+    if config.layout == "tiered":
+        tier = np.arange(k) // 2
+        points = np.zeros((k, d))
+        points[:, 0] = tier
+        if d > 1:
+            points[:, 1] = np.where(np.arange(k) % 2 == 0, -0.25, 0.25) * config.pair_closeness
+        return config.separation * points
     span = int(np.ceil(k ** (1.0 / d))) + 1
     grid = np.array(list(itertools.product(range(-span, span + 1), repeat=d)), dtype=np.float64)
     order = np.lexsort((*grid.T[::-1], np.linalg.norm(grid, axis=1)))
@@ -81,6 +95,8 @@ def make_toy_dataset(config: ToyConfig | None = None, variant: str = "mixed") ->
     tiers = np.arange(config.n_behaviours) // 2
     sigmas = config.sigma * (1.0 + config.quality_spread * tiers)
     gains = 0.5 + 0.5 * np.arange(config.n_behaviours) / max(config.n_behaviours - 1, 1)
+    if config.layout == "tiered":
+        gains = 1.0 - 0.25 * tiers  # experts pull back to the origin hardest
 
     labels = np.repeat(np.arange(config.n_behaviours), config.episodes_per_behaviour)
     labels = labels[rng.permutation(labels.size)]
@@ -158,6 +174,8 @@ def _check(config: ToyConfig, variant: str) -> None:
         raise MbbenchError("toy: n_behaviours and episodes_per_behaviour must be >= 1")
     if not 1 <= config.min_length <= config.max_length:
         raise MbbenchError("toy: need 1 <= min_length <= max_length")
+    if config.layout not in ("lattice", "tiered"):
+        raise MbbenchError(f"toy: layout must be lattice or tiered, got {config.layout!r}")
     if variant == "imbalanced" and config.n_behaviours != len(IMBALANCED_SHARES):
         raise MbbenchError(
             f"toy: the imbalanced variant needs {len(IMBALANCED_SHARES)} behaviours, "

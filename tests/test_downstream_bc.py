@@ -1,0 +1,57 @@
+"""Behaviour cloning on the toy: clustering pays off downstream, as in the paper."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from mbbench.downstream.batches import Transitions
+from mbbench.downstream.bc import BCConfig, train_bc
+from mbbench.downstream.online import evaluate_online
+from mbbench.errors import MbbenchError
+from mbbench.generate.toy import ToyConfig, make_toy_dataset
+from mbbench.tasks import get_task
+
+TIERED = ToyConfig(layout="tiered", separation=0.5, episodes_per_behaviour=20, seed=4)
+
+
+@pytest.fixture(scope="module")
+def tiered():
+    torch.set_num_threads(1)
+    return make_toy_dataset(TIERED)
+
+
+@pytest.mark.slow
+def test_bc_on_the_expert_cluster_beats_bc_on_the_mix(tiered):
+    toy = get_task("toy")
+    experts = np.flatnonzero(tiered.labels == 0)
+    uni = train_bc(Transitions.of_episodes(tiered, experts), steps=1500, seed=0)
+    multi = train_bc(Transitions.of_episodes(tiered), steps=1500, seed=0)
+    uni_return = evaluate_online(toy, uni.act, n_episodes=16).mean()
+    multi_return = evaluate_online(toy, multi.act, n_episodes=16).mean()
+    expert_data = tiered.episode_returns[experts].mean()
+    # the mix averages the tiers' biases: it behaves like an intermediate, the cluster like
+    # the expert that generated it
+    assert uni_return > multi_return + 8.0, (uni_return, multi_return)
+    assert uni_return > expert_data - 4.0, (uni_return, expert_data)
+
+
+def test_training_is_deterministic_and_reports_each_step(tiered):
+    data = Transitions.of_episodes(tiered, np.flatnonzero(tiered.labels == 2))
+    losses = []
+    a = train_bc(data, steps=50, seed=3, on_step=lambda step, loss, actor: losses.append(loss))
+    b = train_bc(data, steps=50, seed=3)
+    obs = tiered.observations[:32]
+    np.testing.assert_array_equal(a.act(obs), b.act(obs))
+    assert len(losses) == 50 and losses[-1] < losses[0]
+    assert np.all(np.abs(a.act(obs)) <= 1.0)  # tanh-squashed, as d3rlpy's deterministic BC
+
+
+def test_divergence_and_empty_clusters_are_clear_errors(tiered):
+    with pytest.raises(MbbenchError, match="no transitions"):
+        Transitions.of_episodes(tiered, np.array([], dtype=np.int64))
+    data = Transitions.of_episodes(tiered)
+    poisoned = dataclasses.replace(data, actions=torch.full_like(data.actions, float("inf")))
+    with pytest.raises(MbbenchError, match="BC diverged: loss inf at gradient step 1"):
+        train_bc(poisoned, steps=5, seed=0, config=BCConfig(batch_size=8))
