@@ -28,18 +28,22 @@ class BCConfig:
     batch_size: int = 100  # transitions per gradient step (d3rlpy BCConfig.batch_size)
 
 
+def mlp(in_dim: int, hidden: tuple[int, ...]) -> nn.Sequential:
+    """d3rlpy's default vector encoder: Linear + ReLU per hidden layer."""
+    layers: list[nn.Module] = []
+    for size in hidden:
+        layers += [nn.Linear(in_dim, size), nn.ReLU()]
+        in_dim = size
+    return nn.Sequential(*layers)
+
+
 class DeterministicActor(nn.Module):
     """MLP encoder, linear head, tanh: d3rlpy's ``DeterministicPolicy`` on a vector encoder."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...]):
         super().__init__()
-        layers: list[nn.Module] = []
-        width = obs_dim
-        for size in hidden:
-            layers += [nn.Linear(width, size), nn.ReLU()]
-            width = size
-        self.encoder = nn.Sequential(*layers)
-        self.head = nn.Linear(width, act_dim)
+        self.encoder = mlp(obs_dim, hidden)
+        self.head = nn.Linear(hidden[-1], act_dim)
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self.head(self.encoder(observations)))
