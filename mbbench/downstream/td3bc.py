@@ -54,7 +54,7 @@ class Critic(nn.Module):
         return self.net(torch.cat([observations, actions], dim=1)).squeeze(1)
 
 
-def _soft_update(target: nn.Module, online: nn.Module, tau: float) -> None:
+def soft_update(target: nn.Module, online: nn.Module, tau: float) -> None:
     with torch.no_grad():
         for t, o in zip(target.parameters(), online.parameters(), strict=True):
             t.mul_(1.0 - tau).add_(o, alpha=tau)
@@ -99,8 +99,8 @@ def train_td3bc(data: Transitions, steps: int, seed: int, config: TD3BCConfig = 
             actor_optim.zero_grad(set_to_none=True)
             actor_loss.backward()
             actor_optim.step()
-            _soft_update(target_critics, critics, config.tau)
-            _soft_update(target_actor, actor, config.tau)
+            soft_update(target_critics, critics, config.tau)
+            soft_update(target_actor, actor, config.tau)
         if on_step is not None:
             on_step(step, value, actor)
     return actor

@@ -1,0 +1,52 @@
+"""TD3+BC and IQL on the tiered toy: they use the rewards that BC ignores."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from mbbench.downstream.batches import Transitions
+from mbbench.downstream.bc import train_bc
+from mbbench.downstream.iql import IQLConfig, train_iql
+from mbbench.downstream.online import evaluate_online
+from mbbench.downstream.td3bc import TD3BCConfig, train_td3bc
+from mbbench.errors import MbbenchError
+from mbbench.generate.toy import ToyConfig, make_toy_dataset
+from mbbench.tasks import get_task
+
+TIERED = ToyConfig(layout="tiered", separation=0.5, episodes_per_behaviour=20, seed=4)
+ALGORITHMS = {"TD3+BC": (train_td3bc, TD3BCConfig), "IQL": (train_iql, IQLConfig)}
+
+
+@pytest.fixture(scope="module")
+def mix():
+    torch.set_num_threads(1)
+    return Transitions.of_episodes(make_toy_dataset(TIERED))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ALGORITHMS)
+def test_offline_rl_on_the_mix_improves_on_bc_on_the_mix(mix, name):
+    """BC on the mix averages the tiers (~-32); the critics steer TD3+BC and IQL towards the
+    experts' return (-9 to -13 for them and for d3rlpy's versions, seeds 0 and 1)."""
+    train, _ = ALGORITHMS[name]
+    toy = get_task("toy")
+    learned = evaluate_online(toy, train(mix, steps=1500, seed=0).act, n_episodes=16)
+    bc = evaluate_online(toy, train_bc(mix, steps=1500, seed=0).act, n_episodes=16)
+    assert learned.mean() > bc.mean() + 10.0, (learned.mean(), bc.mean())
+
+
+@pytest.mark.parametrize("name", ALGORITHMS)
+def test_training_is_deterministic_and_fails_clearly_when_it_diverges(mix, name):
+    train, config = ALGORITHMS[name]
+    losses = []
+    a = train(mix, steps=20, seed=1, on_step=lambda s, loss, actor: losses.append(loss))
+    b = train(mix, steps=20, seed=1)
+    obs = mix.observations[:16].numpy()
+    np.testing.assert_array_equal(a.act(obs), b.act(obs))
+    assert len(losses) == 20 and all(np.isfinite(losses))
+    poisoned = dataclasses.replace(mix, rewards=torch.full_like(mix.rewards, float("nan")))
+    with pytest.raises(MbbenchError, match=f"{name.replace('+', '[+]')} diverged: critic loss "
+                                           "nan at gradient step 1"):
+        train(poisoned, steps=3, seed=0, config=config(batch_size=8))
