@@ -1,4 +1,4 @@
-"""TD3+BC and IQL on the tiered toy: they use the rewards that BC ignores."""
+"""CRR, TD3+BC and IQL on the tiered toy: they use the rewards that BC ignores."""
 
 import dataclasses
 
@@ -8,6 +8,7 @@ import torch
 
 from mbbench.downstream.batches import Transitions
 from mbbench.downstream.bc import train_bc
+from mbbench.downstream.crr import CRRConfig, train_crr
 from mbbench.downstream.iql import IQLConfig, train_iql
 from mbbench.downstream.online import evaluate_online
 from mbbench.downstream.td3bc import TD3BCConfig, train_td3bc
@@ -16,7 +17,8 @@ from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.tasks import get_task
 
 TIERED = ToyConfig(layout="tiered", separation=0.5, episodes_per_behaviour=20, seed=4)
-ALGORITHMS = {"TD3+BC": (train_td3bc, TD3BCConfig), "IQL": (train_iql, IQLConfig)}
+ALGORITHMS = {"CRR": (train_crr, CRRConfig), "TD3+BC": (train_td3bc, TD3BCConfig),
+              "IQL": (train_iql, IQLConfig)}
 
 
 @pytest.fixture(scope="module")
@@ -28,8 +30,8 @@ def mix():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ALGORITHMS)
 def test_offline_rl_on_the_mix_improves_on_bc_on_the_mix(mix, name):
-    """BC on the mix averages the tiers (~-32); the critics steer TD3+BC and IQL towards the
-    experts' return (-9 to -13 for them and for d3rlpy's versions, seeds 0 and 1)."""
+    """BC on the mix averages the tiers (~-32); the critics steer CRR, TD3+BC and IQL towards
+    the experts' return (-9 to -13 for TD3+BC, IQL and d3rlpy's versions, seeds 0 and 1)."""
     train, _ = ALGORITHMS[name]
     toy = get_task("toy")
     learned = evaluate_online(toy, train(mix, steps=1500, seed=0).act, n_episodes=16)

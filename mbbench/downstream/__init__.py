@@ -1,9 +1,9 @@
 """Downstream offline policy learning on a dataset's clusters (the paper's appendix A and H).
 
-Built so far: the lean torch versions of d3rlpy's BC (:mod:`.bc`), TD3+BC (:mod:`.td3bc`) and
-IQL (:mod:`.iql`),
+Built so far: the lean torch versions of d3rlpy's BC (:mod:`.bc`), CRR (:mod:`.crr`), TD3+BC
+(:mod:`.td3bc`) and IQL (:mod:`.iql`) on d3rlpy's default networks (:mod:`.networks`),
 d3rlpy itself as the reference backend (:mod:`.d3rlpy_backend`), transition batches from any
 subset of a dataset's episodes (:mod:`.batches`) and online evaluation in the task's own
-environment with batched inference and fixed seeds (:mod:`.online`). CRR, the
-`mbbench downstream` command, its result rows and its leaderboard section are not built yet.
+environment with batched inference and fixed seeds (:mod:`.online`). The `mbbench downstream`
+command, its result rows and its leaderboard section are not built yet.
 """

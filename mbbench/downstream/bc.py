@@ -9,16 +9,13 @@ by side beat one process using both cores.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
-import numpy as np
 import torch
-from torch import nn
 
 from mbbench.downstream.batches import Transitions
-from mbbench.errors import MbbenchError
+from mbbench.downstream.networks import DeterministicActor
+from mbbench.downstream.training import StepCallback, checked, seeded
 
 
 @dataclass(frozen=True)
@@ -28,40 +25,12 @@ class BCConfig:
     batch_size: int = 100  # transitions per gradient step (d3rlpy BCConfig.batch_size)
 
 
-def mlp(in_dim: int, hidden: tuple[int, ...]) -> nn.Sequential:
-    """d3rlpy's default vector encoder: Linear + ReLU per hidden layer."""
-    layers: list[nn.Module] = []
-    for size in hidden:
-        layers += [nn.Linear(in_dim, size), nn.ReLU()]
-        in_dim = size
-    return nn.Sequential(*layers)
-
-
-class DeterministicActor(nn.Module):
-    """MLP encoder, linear head, tanh: d3rlpy's ``DeterministicPolicy`` on a vector encoder."""
-
-    def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...]):
-        super().__init__()
-        self.encoder = mlp(obs_dim, hidden)
-        self.head = nn.Linear(hidden[-1], act_dim)
-
-    def forward(self, observations: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.head(self.encoder(observations)))
-
-    @torch.no_grad()
-    def act(self, observations: np.ndarray) -> np.ndarray:
-        """Deterministic actions for a batch of observations (the evaluation policy)."""
-        obs = torch.as_tensor(np.asarray(observations, dtype=np.float32))
-        return self(obs).numpy()
-
-
 def train_bc(data: Transitions, steps: int, seed: int, config: BCConfig = BCConfig(),
-             on_step: Callable[[int, float, DeterministicActor], None] | None = None
+             on_step: StepCallback | None = None
              ) -> DeterministicActor:
     """``steps`` gradient steps of behaviour cloning; ``on_step(step, loss, actor)`` after each
     (for checkpoints and learning curves). A NaN or infinite loss raises MbbenchError."""
-    generator = torch.Generator().manual_seed(seed)
-    torch.manual_seed(seed)  # the layers' initialisation
+    generator = seeded(seed)
     actor = DeterministicActor(data.observations.shape[1], data.actions.shape[1], config.hidden)
     optimiser = torch.optim.Adam(actor.parameters(), lr=config.learning_rate)
     for step in range(1, steps + 1):
@@ -70,9 +39,7 @@ def train_bc(data: Transitions, steps: int, seed: int, config: BCConfig = BCConf
         optimiser.zero_grad(set_to_none=True)
         loss.backward()
         optimiser.step()
-        value = float(loss.detach())
-        if not math.isfinite(value):
-            raise MbbenchError(f"BC diverged: loss {value} at gradient step {step}")
+        value = checked(loss, "BC", step)
         if on_step is not None:
             on_step(step, value, actor)
     return actor

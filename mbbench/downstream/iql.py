@@ -18,17 +18,14 @@ deterministic mean ``tanh(mu(s))``.
 from __future__ import annotations
 
 import copy
-import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
 from torch import nn
 
 from mbbench.downstream.batches import Transitions
-from mbbench.downstream.bc import DeterministicActor, mlp
-from mbbench.downstream.td3bc import Critic, soft_update
-from mbbench.errors import MbbenchError
+from mbbench.downstream.networks import Critic, GaussianActor, mlp, soft_update
+from mbbench.downstream.training import StepCallback, checked, seeded
 
 MIN_LOGSTD, MAX_LOGSTD = -5.0, 2.0  # d3rlpy IQL's bounds of the actor's log std
 
@@ -47,27 +44,14 @@ class IQLConfig:
     max_weight: float = 100.0  # the weights are clipped at this
 
 
-class GaussianActor(DeterministicActor):
-    """The deterministic actor's mean plus d3rlpy's state-independent, bounded log std."""
-
-    def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...]):
-        super().__init__(obs_dim, act_dim, hidden)
-        self.logstd = nn.Parameter(torch.zeros(1, act_dim))
-
-    def log_prob(self, observations: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        mean = self(observations)
-        logstd = MIN_LOGSTD + torch.sigmoid(self.logstd) * (MAX_LOGSTD - MIN_LOGSTD)
-        return torch.distributions.Normal(mean, logstd.exp()).log_prob(actions).sum(dim=1)
-
-
 def train_iql(data: Transitions, steps: int, seed: int, config: IQLConfig = IQLConfig(),
-              on_step: Callable[[int, float, DeterministicActor], None] | None = None
+              on_step: StepCallback | None = None
               ) -> GaussianActor:
     """``steps`` gradient steps of IQL; ``on_step(step, critic_loss, actor)`` after each."""
-    generator = torch.Generator().manual_seed(seed)
-    torch.manual_seed(seed)
+    generator = seeded(seed)
     obs_dim, act_dim = data.observations.shape[1], data.actions.shape[1]
-    actor = GaussianActor(obs_dim, act_dim, config.hidden)
+    actor = GaussianActor(obs_dim, act_dim, config.hidden, MIN_LOGSTD, MAX_LOGSTD,
+                          std_parameter=True)
     critics = nn.ModuleList(Critic(obs_dim, act_dim, config.hidden)
                             for _ in range(config.n_critics))
     target_critics = copy.deepcopy(critics)
@@ -91,9 +75,7 @@ def train_iql(data: Transitions, steps: int, seed: int, config: IQLConfig = IQLC
         critic_optim.zero_grad(set_to_none=True)
         critic_loss.backward()
         critic_optim.step()
-        loss_value = float(critic_loss.detach())
-        if not math.isfinite(loss_value):
-            raise MbbenchError(f"IQL diverged: critic loss {loss_value} at gradient step {step}")
+        loss_value = checked(critic_loss, "IQL", step, "critic loss")
         with torch.no_grad():
             weight = torch.exp(config.weight_temp * (q_target - value(batch.observations)
                                                      .squeeze(1))).clamp(max=config.max_weight)

@@ -16,16 +16,14 @@ Batches of 256 transitions drawn with replacement, gamma 0.99.
 from __future__ import annotations
 
 import copy
-import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
 from torch import nn
 
 from mbbench.downstream.batches import Transitions
-from mbbench.downstream.bc import DeterministicActor, mlp
-from mbbench.errors import MbbenchError
+from mbbench.downstream.networks import Critic, DeterministicActor, soft_update
+from mbbench.downstream.training import StepCallback, checked, seeded
 
 
 @dataclass(frozen=True)
@@ -43,29 +41,11 @@ class TD3BCConfig:
     update_actor_interval: int = 2  # actor and target updates every this many steps
 
 
-class Critic(nn.Module):
-    """Q(s, a): an MLP on the concatenated state and action."""
-
-    def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...]):
-        super().__init__()
-        self.net = nn.Sequential(mlp(obs_dim + act_dim, hidden), nn.Linear(hidden[-1], 1))
-
-    def forward(self, observations: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        return self.net(torch.cat([observations, actions], dim=1)).squeeze(1)
-
-
-def soft_update(target: nn.Module, online: nn.Module, tau: float) -> None:
-    with torch.no_grad():
-        for t, o in zip(target.parameters(), online.parameters(), strict=True):
-            t.mul_(1.0 - tau).add_(o, alpha=tau)
-
-
 def train_td3bc(data: Transitions, steps: int, seed: int, config: TD3BCConfig = TD3BCConfig(),
-                on_step: Callable[[int, float, DeterministicActor], None] | None = None
+                on_step: StepCallback | None = None
                 ) -> DeterministicActor:
     """``steps`` gradient steps of TD3+BC; ``on_step(step, critic_loss, actor)`` after each."""
-    generator = torch.Generator().manual_seed(seed)
-    torch.manual_seed(seed)
+    generator = seeded(seed)
     obs_dim, act_dim = data.observations.shape[1], data.actions.shape[1]
     actor = DeterministicActor(obs_dim, act_dim, config.hidden)
     critics = nn.ModuleList(Critic(obs_dim, act_dim, config.hidden)
@@ -88,9 +68,7 @@ def train_td3bc(data: Transitions, steps: int, seed: int, config: TD3BCConfig = 
         critic_optim.zero_grad(set_to_none=True)
         critic_loss.backward()
         critic_optim.step()
-        value = float(critic_loss.detach())
-        if not math.isfinite(value):
-            raise MbbenchError(f"TD3+BC diverged: critic loss {value} at gradient step {step}")
+        value = checked(critic_loss, "TD3+BC", step, "critic loss")
         if step % config.update_actor_interval == 0:
             action = actor(batch.observations)
             q = critics[0](batch.observations, action)

@@ -29,7 +29,17 @@ DOOR_V2 = "mbbench/AdroitHandDoor-v2"
 HAMMER_V2 = "mbbench/AdroitHandHammer-v2"
 
 
-class AdroitHandDoorV2(AdroitHandDoorEnv):
+class _CorrectedHandToObject:
+    """v2's dense reward on a v1 env: v1 pays +0.1 d, v2 -0.1 d, so subtract 0.2 d."""
+
+    def step(self, a):
+        obs, reward, terminated, truncated, info = super().step(a)
+        if not self.sparse_reward:
+            reward -= 2 * HAND_TO_OBJECT_WEIGHT * self.hand_to_object()
+        return obs, reward, terminated, truncated, info
+
+
+class AdroitHandDoorV2(_CorrectedHandToObject, AdroitHandDoorEnv):
     """``AdroitHandDoor-v1`` with v2's reward: ``-0.1 * ||palm - handle||``."""
 
     def hand_to_object(self) -> float:
@@ -37,26 +47,14 @@ class AdroitHandDoorV2(AdroitHandDoorEnv):
         handle = self.data.site_xpos[self.handle_site_id].ravel()
         return float(np.linalg.norm(palm - handle))
 
-    def step(self, a):
-        obs, reward, terminated, truncated, info = super().step(a)
-        if not self.sparse_reward:
-            reward -= 2 * HAND_TO_OBJECT_WEIGHT * self.hand_to_object()
-        return obs, reward, terminated, truncated, info
 
-
-class AdroitHandHammerV2(AdroitHandHammerEnv):
+class AdroitHandHammerV2(_CorrectedHandToObject, AdroitHandHammerEnv):
     """``AdroitHandHammer-v1`` with v2's reward: ``-0.1 * ||palm - hammer||``."""
 
     def hand_to_object(self) -> float:
         palm = self.data.site_xpos[self.S_grasp_site_id].ravel()
         hammer = self.data.xpos[self.obj_body_id].ravel()
         return float(np.linalg.norm(palm - hammer))
-
-    def step(self, a):
-        obs, reward, terminated, truncated, info = super().step(a)
-        if not self.sparse_reward:
-            reward -= 2 * HAND_TO_OBJECT_WEIGHT * self.hand_to_object()
-        return obs, reward, terminated, truncated, info
 
 
 def register_v2_envs() -> None:

@@ -1,0 +1,92 @@
+"""CRR (Wang et al., 2020), the lean torch version of d3rlpy 2.8's ``CRR``.
+
+d3rlpy's defaults and update rule, in the order a gradient step runs them:
+
+1. the critic (one Q-network, 256 x 256 ReLU on [s, a]) regresses on ``r + gamma (1 - d)
+   Q_target(s', a')`` with ``a'`` sampled from the target actor and clipped to [-1, 1], Adam
+   3e-4;
+2. the actor, a Gaussian with mean ``tanh(mu(s))`` and a log-std head clamped to [-20, 2],
+   maximises the ``exp(A / beta)``-weighted (beta = 1, clipped to [0, 20]) log-likelihood of
+   the dataset actions, where ``A = Q(s, a) - mean_j Q(s, a_j)`` over 4 actions sampled from the
+   actor and clipped to [-1, 1], Adam 3e-4;
+3. every 100 steps the target critic and actor are set to the online ones ("hard" updates).
+
+Batches of 100 transitions drawn with replacement, gamma 0.99. The evaluation policy is the
+deterministic mean ``tanh(mu(s))``; d3rlpy's own ``predict`` instead resamples 4 actions by
+the critic's softmax (critic-weighted policy), which is stochastic.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import torch
+
+from mbbench.downstream.batches import Transitions
+from mbbench.downstream.networks import Critic, GaussianActor
+from mbbench.downstream.training import StepCallback, checked, seeded
+
+MIN_LOGSTD, MAX_LOGSTD = -20.0, 2.0  # d3rlpy NormalPolicy's default bounds
+
+
+@dataclass(frozen=True)
+class CRRConfig:
+    hidden: tuple[int, ...] = (256, 256)  # actor and critic layer sizes
+    actor_learning_rate: float = 3e-4  # d3rlpy CRRConfig.actor_learning_rate
+    critic_learning_rate: float = 3e-4  # d3rlpy CRRConfig.critic_learning_rate
+    batch_size: int = 100  # transitions per gradient step
+    gamma: float = 0.99  # discount
+    beta: float = 1.0  # temperature of the advantage weights
+    n_action_samples: int = 4  # actor samples whose mean Q is the baseline
+    max_weight: float = 20.0  # the weights are clipped to [0, this]
+    target_update_interval: int = 100  # hard target updates every this many steps
+
+
+def train_crr(data: Transitions, steps: int, seed: int, config: CRRConfig = CRRConfig(),
+              on_step: StepCallback | None = None
+              ) -> GaussianActor:
+    """``steps`` gradient steps of CRR; ``on_step(step, critic_loss, actor)`` after each."""
+    generator = seeded(seed)
+    obs_dim, act_dim = data.observations.shape[1], data.actions.shape[1]
+    actor = GaussianActor(obs_dim, act_dim, config.hidden, MIN_LOGSTD, MAX_LOGSTD,
+                          std_parameter=False)
+    critic = Critic(obs_dim, act_dim, config.hidden)
+    target_actor, target_critic = copy.deepcopy(actor), copy.deepcopy(critic)
+    actor_optim = torch.optim.Adam(actor.parameters(), lr=config.actor_learning_rate)
+    critic_optim = torch.optim.Adam(critic.parameters(), lr=config.critic_learning_rate)
+
+    def sample(policy: GaussianActor, observations: torch.Tensor, n: int) -> torch.Tensor:
+        dist = policy.distribution(observations)
+        noise = torch.randn((n, *dist.loc.shape), generator=generator)
+        return (dist.loc + dist.scale * noise).clamp(-1.0, 1.0)  # [n, B, A]
+
+    for step in range(1, steps + 1):
+        batch = data.sample(config.batch_size, generator)
+        with torch.no_grad():
+            next_action = sample(target_actor, batch.next_observations, 1)[0]
+            target = (batch.rewards + config.gamma * (1.0 - batch.terminals)
+                      * target_critic(batch.next_observations, next_action))
+        critic_loss = torch.mean((critic(batch.observations, batch.actions) - target) ** 2)
+        critic_optim.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        critic_optim.step()
+        loss_value = checked(critic_loss, "CRR", step, "critic loss")
+        with torch.no_grad():
+            n = config.n_action_samples
+            sampled = sample(actor, batch.observations, n)
+            repeated = batch.observations.unsqueeze(0).expand(n, -1, -1)
+            baseline = critic(repeated.reshape(-1, obs_dim),
+                              sampled.reshape(-1, act_dim)).view(n, -1).mean(dim=0)
+            advantage = critic(batch.observations, batch.actions) - baseline
+            weight = torch.exp(advantage / config.beta).clamp(0.0, config.max_weight)
+        actor_loss = -(weight * actor.log_prob(batch.observations, batch.actions)).mean()
+        actor_optim.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        actor_optim.step()
+        if step % config.target_update_interval == 0:
+            target_critic.load_state_dict(critic.state_dict())
+            target_actor.load_state_dict(actor.state_dict())
+        if on_step is not None:
+            on_step(step, loss_value, actor)
+    return actor
