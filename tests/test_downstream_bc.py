@@ -72,3 +72,37 @@ def test_the_torch_bc_agrees_with_d3rlpy_on_the_same_data(tiered):
         theirs.append(evaluate_online(toy, train_bc_d3rlpy(tiered, experts, 1500, seed),
                                       n_episodes=16).mean())
     assert abs(np.mean(ours) - np.mean(theirs)) < 2.5, (ours, theirs)
+
+
+def test_scores_sit_on_the_datasets_tier_scale(tiered):
+    from mbbench.downstream.scores import d4rl_score, tier_scale
+
+    scale = tier_scale(tiered)
+    means = tiered.summary()["mean_return_per_label"]
+    assert scale.floor == pytest.approx(min(means.values()))
+    assert scale.best == pytest.approx(max(means.values()))
+    assert scale.normalise(scale.best) == pytest.approx(1.0)
+    assert scale.normalise(scale.floor) == pytest.approx(0.0)
+    assert d4rl_score("toy", -10.0) is None
+    assert d4rl_score("hopper", 3234.3) == pytest.approx(1.0)
+    with pytest.raises(MbbenchError, match="no behaviour-policy table"):
+        tier_scale(tiered.with_metadata(policies=[]))
+
+
+def test_clusters_skip_the_tiny_ones_and_uni_offline_picks_the_best_in_the_data(tiered):
+    from mbbench.downstream.clusters import clusters, uni_offline
+
+    labels = tiered.labels.copy()
+    labels[np.flatnonzero(labels == 5)[:1]] = 9  # one episode: under 1% of the transitions
+    kept, skipped = clusters(tiered, labels)
+    assert [c.label for c in kept] == [0, 1, 2, 3, 4, 5] and list(skipped) == [9]
+    assert sum(c.rows.size for c in kept) + skipped[9] == tiered.n_transitions
+    best = uni_offline(kept)
+    means = tiered.summary()["mean_return_per_label"]
+    assert best.label == max(means, key=means.get) and best.mean_return == pytest.approx(
+        means[best.label])
+    per_step, _ = clusters(tiered, tiered.step_labels())  # per-transition labels work too
+    assert [c.rows.size for c in per_step] == [c.rows.size for c in clusters(tiered,
+                                                                            tiered.labels)[0]]
+    with pytest.raises(MbbenchError, match="7 labels"):
+        clusters(tiered, np.zeros(7, dtype=int))

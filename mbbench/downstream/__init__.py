@@ -4,6 +4,8 @@ Built so far: the lean torch versions of d3rlpy's BC (:mod:`.bc`), CRR (:mod:`.c
 (:mod:`.td3bc`) and IQL (:mod:`.iql`) on d3rlpy's default networks (:mod:`.networks`),
 d3rlpy itself as the reference backend (:mod:`.d3rlpy_backend`), transition batches from any
 subset of a dataset's episodes (:mod:`.batches`) and online evaluation in the task's own
-environment with batched inference and fixed seeds (:mod:`.online`). The `mbbench downstream`
-command, its result rows and its leaderboard section are not built yet.
+environment with batched inference and fixed seeds (:mod:`.online`), a labelling's clusters as
+training sets with Uni-offline's choice (:mod:`.clusters`), and the tier-scale normalised score
+(:mod:`.scores`). The `mbbench downstream` command, its result rows (in ``benchmark/``, above
+this package) and its leaderboard section are not built yet.
 """

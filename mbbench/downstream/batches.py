@@ -26,6 +26,12 @@ class Transitions:
         """The steps of ``episodes`` (all when None), in dataset order."""
         rows = (np.arange(data.n_transitions) if episodes is None
                 else data.rows_of_episodes(np.asarray(episodes)))
+        return cls.of_rows(data, rows)
+
+    @classmethod
+    def of_rows(cls, data: Trajectories, rows: np.ndarray) -> Transitions:
+        """The given steps (a per-transition cluster need not be whole episodes)."""
+        rows = np.asarray(rows)
         if rows.size == 0:
             raise MbbenchError("no transitions to learn from (empty set of episodes)")
 
