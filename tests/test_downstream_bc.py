@@ -61,7 +61,7 @@ def test_divergence_and_empty_clusters_are_clear_errors(tiered):
 def test_the_torch_bc_agrees_with_d3rlpy_on_the_same_data(tiered):
     """Parity: the lean BC and d3rlpy's BC, same episodes, budget and defaults, score alike."""
     pytest.importorskip("d3rlpy")
-    from mbbench.downstream.d3rlpy_backend import train_bc_d3rlpy
+    from mbbench.downstream.d3rlpy_backend import train_d3rlpy
 
     toy = get_task("toy")
     experts = np.flatnonzero(tiered.labels == 0)
@@ -69,7 +69,7 @@ def test_the_torch_bc_agrees_with_d3rlpy_on_the_same_data(tiered):
     for seed in (0, 1):
         actor = train_bc(Transitions.of_episodes(tiered, experts), steps=1500, seed=seed)
         ours.append(evaluate_online(toy, actor.act, n_episodes=16).mean())
-        theirs.append(evaluate_online(toy, train_bc_d3rlpy(tiered, experts, 1500, seed),
+        theirs.append(evaluate_online(toy, train_d3rlpy("bc", tiered, experts, 1500, seed),
                                       n_episodes=16).mean())
     assert abs(np.mean(ours) - np.mean(theirs)) < 2.5, (ours, theirs)
 

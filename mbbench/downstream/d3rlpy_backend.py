@@ -43,12 +43,20 @@ def mdp_dataset(data: Trajectories, episodes: np.ndarray | None = None):
         action_space=d3rlpy.constants.ActionSpace.CONTINUOUS)
 
 
-def train_bc_d3rlpy(data: Trajectories, episodes: np.ndarray | None, steps: int,
-                    seed: int) -> Callable[[np.ndarray], np.ndarray]:
-    """d3rlpy's ``BC`` (default config) for ``steps`` gradient steps; its predict function."""
+#: The algorithms of both backends, by their short names.
+ALGORITHMS = {"bc": "BCConfig", "crr": "CRRConfig", "td3bc": "TD3PlusBCConfig",
+              "iql": "IQLConfig"}
+
+
+def train_d3rlpy(algorithm: str, data: Trajectories, episodes: np.ndarray | None, steps: int,
+                 seed: int) -> Callable[[np.ndarray], np.ndarray]:
+    """d3rlpy's ``algorithm`` (its default config) for ``steps`` gradient steps on the steps of
+    ``episodes``; returns its predict function."""
+    if algorithm not in ALGORITHMS:
+        raise MbbenchError(f"unknown algorithm {algorithm!r}; known: {', '.join(ALGORITHMS)}")
     d3rlpy = _d3rlpy()
     d3rlpy.seed(seed)
-    algo = d3rlpy.algos.BCConfig().create(device="cpu:0")
+    algo = getattr(d3rlpy.algos, ALGORITHMS[algorithm])().create(device="cpu:0")
     algo.fit(mdp_dataset(data, episodes), n_steps=steps, n_steps_per_epoch=steps,
              show_progress=False, save_interval=steps + 1,
              logger_adapter=d3rlpy.logging.NoopAdapterFactory())
