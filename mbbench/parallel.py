@@ -8,9 +8,10 @@ at once.
 
 A worker that dies (killed by the OS for memory, a segfault, ``kill -9``) does not end the run:
 its job is yielded as a :class:`Crashed` result with the reason, the pool is rebuilt and the
-other jobs go on. loky cannot tell which of the jobs in flight killed the worker, so after a
-crash every job that was in flight is rerun alone: the one that crashes alone is the culprit,
-the others finish normally. ``max_memory_gb`` starts a watchdog in every worker that stops it
+other jobs go on. An interrupted run (Ctrl-C, SIGTERM) kills its workers instead of leaving
+them to finish their jobs. loky cannot tell which of the jobs in flight killed the worker, so
+after a crash every job that was in flight is rerun alone: the one that crashes alone is the
+culprit, the others finish normally. ``max_memory_gb`` starts a watchdog in every worker that stops it
 (exit code :data:`MEMORY_EXIT_CODE`) as soon as its resident memory passes the limit, which
 turns a runaway job into a :class:`Crashed` result before the OS kills anything.
 """
@@ -131,21 +132,25 @@ def _pool_pass(func, queue: list, workers: int, max_memory_gb: float | None) -> 
                                      initializer=_start_watchdog, initargs=(max_memory_gb,))
     in_flight: dict[Future, Any] = {}
     broken = False
-    while queue or in_flight:
-        while queue and not broken and len(in_flight) < workers:
-            job = queue.pop(0)
-            in_flight[executor.submit(func, job)] = job
-        if not in_flight:
-            break
-        done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
-        for future in done:
-            job = in_flight.pop(future)
-            try:
-                result = future.result()
-            except BrokenProcessPool as exc:
-                broken = True
-                result = _Broken(job, describe_crash(exc, max_memory_gb))
-            yield result
+    try:
+        while queue or in_flight:
+            while queue and not broken and len(in_flight) < workers:
+                job = queue.pop(0)
+                in_flight[executor.submit(func, job)] = job
+            if not in_flight:
+                break
+            done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
+            for future in done:
+                job = in_flight.pop(future)
+                try:
+                    result = future.result()
+                except BrokenProcessPool as exc:
+                    broken = True
+                    result = _Broken(job, describe_crash(exc, max_memory_gb))
+                yield result
+    except BaseException:  # interrupted (Ctrl-C, SIGTERM, the caller stopped): no orphans
+        executor.shutdown(wait=False, kill_workers=True)
+        raise
 
 
 def describe_crash(exc: BaseException, max_memory_gb: float | None = None) -> str:

@@ -77,3 +77,48 @@ def test_crash_reasons_name_the_signal_or_exit_code():
     assert "signal 11 (SIGSEGV)" in describe_crash(RuntimeError("codes are {SIGSEGV(-11)}"))
     assert "exited with code 3" in describe_crash(RuntimeError("codes are {EXIT(3)}"))
     assert "--max-memory 2 GB" in describe_crash(RuntimeError("{EXIT(86)}"), 2.0)
+
+
+def test_a_terminated_run_leaves_no_worker_behind(tmp_path):
+    """SIGTERM to `mbbench run` stops its workers too, not only the driver."""
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    script = (
+        "import sys, time, numpy as np\n"
+        "from mbbench.methods import ClusteringMethod, register_method\n"
+        "from mbbench.cli import main\n"
+        "@register_method\n"
+        "class Forever(ClusteringMethod):\n"
+        "    name = 'forever'\n"
+        "    def fit_predict(self, data, n_clusters=None, seed=0):\n"
+        "        time.sleep(300)\n"
+        "sys.exit(main(['run', '--method', 'forever', '--dataset', 'toy', '--seeds', '2',\n"
+        f"               '--workers', '2', '--quiet', '--results', r'{tmp_path / 'r.jsonl'}']))\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script])
+
+    def children() -> set[int]:
+        tasks = Path(f"/proc/{proc.pid}/task")
+        found = set()
+        for task in tasks.iterdir() if tasks.exists() else ():
+            text = (task / "children").read_text().split()
+            found |= {int(p) for p in text}
+        return found
+
+    deadline = time.monotonic() + 60
+    while len(children()) < 2 and time.monotonic() < deadline:
+        time.sleep(0.5)
+    workers = children()
+    assert len(workers) >= 2, "the workers never started"
+    time.sleep(3)  # the jobs are running
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) == 130
+    deadline = time.monotonic() + 15
+    while any(Path(f"/proc/{pid}").exists() for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    alive = [pid for pid in workers if Path(f"/proc/{pid}").exists()
+             and "zombie" not in Path(f"/proc/{pid}/status").read_text().lower()]
+    assert not alive, f"workers {alive} outlived the run"
