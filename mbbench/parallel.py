@@ -11,9 +11,9 @@ its job is yielded as a :class:`Crashed` result with the reason, the pool is reb
 other jobs go on. An interrupted run (Ctrl-C, SIGTERM) kills its workers instead of leaving
 them to finish their jobs. loky cannot tell which of the jobs in flight killed the worker, so
 after a crash every job that was in flight is rerun alone: the one that crashes alone is the
-culprit, the others finish normally. ``max_memory_gb`` starts a watchdog in every worker that stops it
-(exit code :data:`MEMORY_EXIT_CODE`) as soon as its resident memory passes the limit, which
-turns a runaway job into a :class:`Crashed` result before the OS kills anything.
+culprit, the others finish normally. ``max_memory_gb`` starts a watchdog in every worker that
+stops it (exit code :data:`MEMORY_EXIT_CODE`) as soon as its resident memory passes the limit,
+which turns a runaway job into a :class:`Crashed` result before the OS kills anything.
 """
 
 from __future__ import annotations
