@@ -16,12 +16,12 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from mbbench import storage
 from mbbench.benchmark.campaign import run_benchmark
 from mbbench.benchmark.rows import ResultRow
 from mbbench.data import Trajectories
 from mbbench.generate import manifest
 from mbbench.generate.collect import first_episode_seed
+from mbbench.generate.mix import store_versioned
 from mbbench.generate.policy_io import load_policy
 from mbbench.generate.rollout import run_episodes
 from mbbench.generate.variants import build_variant
@@ -58,15 +58,10 @@ def demo_datasets(zoo: str | Path, episodes: int, progress: bool = True) -> list
     ids = []
     for index, variant in enumerate(DEMO_VARIANTS):
         data = build_variant(mixed, variant, np.random.default_rng([MIX_SEED, index]))
-        name = f"mbbench/{task.name}/demo-{variant}"
-        version = manifest.version_for(name, data.sha256(), [manifest.read_manifest()])
-        dataset_id = f"{name}-v{version}"
-        if not storage.exists(dataset_id):
-            storage.save_dataset(data, dataset_id, description=f"mbbench demo: {variant} "
-                                 f"Hopper, {episodes} episodes per zoo policy")
-            summary = storage.read_summary(dataset_id)
-            manifest.update_manifest({dataset_id: manifest.manifest_entry(
-                dataset_id, summary, {"task": task.name, "preset": "demo", "variant": variant})})
+        dataset_id, _ = store_versioned(
+            data, f"mbbench/{task.name}/demo-{variant}", [manifest.read_manifest()],
+            f"mbbench demo: {variant} Hopper, {episodes} episodes per zoo policy",
+            {"task": task.name, "preset": "demo", "variant": variant})
         ids.append(dataset_id)
     return ids
 

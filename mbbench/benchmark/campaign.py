@@ -105,9 +105,7 @@ def run_benchmark(
 
 def planned_row(method: ClusteringMethod, dataset: str, sha256: str, seed: int) -> ResultRow:
     """The identity-bearing part of the row a job would write (to look it up in the store)."""
-    params = method.get_params()
-    for name in method.runtime_params:
-        params.pop(name, None)
+    params, _ = method.identity_params()
     return ResultRow(method=method.name, dataset=dataset, seed=seed, params=params,
                      dataset_sha256=sha256)
 

@@ -207,8 +207,7 @@ def _provenance() -> dict[str, Any]:
 
 def _base_row(method: ClusteringMethod, data: Trajectories, seed: int) -> ResultRow:
     meta = data.metadata
-    params = method.get_params()
-    runtime = {k: params.pop(k) for k in method.runtime_params if k in params}
+    params, runtime = method.identity_params()
     return ResultRow(
         method=method.name, params=params, runtime=runtime, track=method.track,
         dataset=meta.get("id", "in-memory"), dataset_sha256=data.sha256(),

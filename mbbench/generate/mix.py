@@ -58,15 +58,12 @@ def mix_task(task_name: str, preset: str, selection: dict, collected: list[dict]
         data = build_variant(mixed, variant, np.random.default_rng([MIX_SEED, index]))
         kept = np.asarray(data.metadata.get("source_episodes", np.arange(mixed.n_episodes)))
         data = data.with_metadata(episode_seeds=seeds[kept].tolist())
-        name = dataset_name(task_name, preset, variant)
-        target = f"{name}-v{manifest.version_for(name, data.sha256(), known)}"
-        storage.save_dataset(data, target, overwrite=True,
-                             description=_description(task_name, preset, variant))
-        summary = storage.read_summary(target)
-        manifest.update_manifest({target: manifest.manifest_entry(
-            target, summary, {"task": task_name, "preset": preset, "variant": variant,
-                              **tier_summary(selection, held)})})
-        outputs[target] = summary["sha256"]
+        target, sha = store_versioned(
+            data, dataset_name(task_name, preset, variant), known,
+            _description(task_name, preset, variant),
+            {"task": task_name, "preset": preset, "variant": variant,
+             **tier_summary(selection, held)})
+        outputs[target] = sha
     write_json_atomic(record_file, {"inputs": inputs, "outputs": outputs,
                                     "collected_tiers": held})
     return outputs
@@ -83,6 +80,17 @@ def collected_tiers(data: Trajectories, selection: dict) -> dict[str, Any]:
                for tier in TIER_TARGETS}
     check = tier_check(by_tier, span)
     return {**check, "mean_return_per_label": {int(k): float(v) for k, v in means.items()}}
+
+
+def store_versioned(data: Trajectories, name: str, known: Sequence[dict[str, Any]],
+                    description: str, entry: dict[str, Any]) -> tuple[str, str]:
+    """Store ``data`` as ``name-vN``, N the version its bytes have in the ``known`` manifests
+    (else the next free one), and record it in the local manifest; returns (id, sha256)."""
+    target = f"{name}-v{manifest.version_for(name, data.sha256(), known)}"
+    storage.save_dataset(data, target, overwrite=True, description=description)
+    summary = storage.read_summary(target)
+    manifest.update_manifest({target: manifest.manifest_entry(target, summary, entry)})
+    return target, summary["sha256"]
 
 
 def _up_to_date(record_file: Path, inputs: list[str]) -> bool:

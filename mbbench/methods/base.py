@@ -88,6 +88,13 @@ class ClusteringMethod:
         """Current hyperparameters (the attributes named after ``__init__``'s arguments)."""
         return {pname: getattr(self, pname) for pname in self.param_defaults()}
 
+    def identity_params(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        """(hyperparameters that shape the labels, ``runtime_params`` that cannot): result rows
+        keep the second apart, out of the measurement's identity."""
+        params = self.get_params()
+        runtime = {k: params.pop(k) for k in self.runtime_params if k in params}
+        return params, runtime
+
     @property
     def track(self) -> str:
         return "given-k" if self.needs_k else "estimates-k"
