@@ -142,16 +142,17 @@ def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
 PEN_RECIPES = _recipes("SAC", 0.2, 400_000, vecnormalize=True, eval_episodes=100,
                        ppo_extra=CAUTIOUS_PPO, select_episodes=200)
 
-#: Door: PPO from scratch never opens the door. With the corrected (v2) reward it stays flat at
-#: -52 over 104k steps; on v1's reward (whose hand-to-object term has the wrong sign) PPO behind
-#: VecNormalize climbs from -44.6 (untrained) through -33.5 (51k) to -28 (150k, then flat) by
-#: moving the hand away from the handle. The standard preset ships that climb, with tiers
-#: measured from the untrained return: six behaviours that differ in how far they have learned
-#: to retreat, not in opening the door (see the zoo README). Door's return hardly varies between
-#: episodes (+-0.4 to +-1.8 over 25 in the trials), so 10 evaluation episodes are enough.
-DOOR_RECIPES = _recipes("TD3", 0.2, 160_000, vecnormalize=True, eval_episodes=10)
+#: Door, on the corrected (v2) reward: PPO behind VecNormalize with log std -1 (probe, one seed,
+#: 10 deterministic episodes): about -52 at 400k steps, 345 at 600k (door opened in 3 of 10),
+#: 2,012 at 800k (9 of 10), 1,417 at 1M (9 of 10). One seed's curve spans weak to expert, so six
+#: seeds of 1M steps (about 15 minutes each on one core) give the tiers from the random floor,
+#: as in the paper. On v1's reward (wrong-signed hand-to-handle term) no seed ever opened the
+#: door. Door's return hardly varies between episodes of one policy, so 10 evaluation episodes.
+DOOR_RECIPES = _recipes("TD3", 0.2, 1_000_000, vecnormalize=True, eval_episodes=10,
+                        ppo_extra=CAUTIOUS_PPO)
 
-#: Hammer: v1's reward has Door's sign error, but only in its small (x0.1) hand-to-hammer term;
+#: Hammer: v1's reward has Door's sign error, but only in its small (x0.1) hand-to-hammer term
+#: (the standard preset now trains on v2, which fixes it; the trial below ran on v1), and
 #: the nail terms (-10 x nail depth left, +25/+75 bonuses) dominate, so PPO behind VecNormalize
 #: learns to strike the nail. One-seed trial, 10 episodes per checkpoint: -232 (step 0), -236,
 #: -267, -219 (80k), +4.7 +- 148 (106k), -39, -82 (150k); at 106k the nail goes 0.03-0.04 m in
@@ -164,8 +165,8 @@ HAMMER_RECIPES = _recipes("SAC", 0.2, 240_000, vecnormalize=True, eval_episodes=
 
 
 _ADROIT_NOTE = (
-    "gymnasium-robotics AdroitHand*-v1: the dense reward of Door and Hammer has a sign error in "
-    "its hand-to-object term (it rewards moving away); datasets record the env version used."
+    "Door and Hammer run on mbbench/AdroitHand*-v2: gymnasium-robotics 1.4.2's v1 with upstream "
+    "v2's corrected hand-to-object reward term (mbbench.generate.adroit_v2); Pen is unaffected."
 )
 
 TASKS: dict[str, Task] = {
@@ -184,12 +185,12 @@ TASKS: dict[str, Task] = {
              "D4RL has no humanoid references; normalised scores are not reported",
              _recipes("SAC", 0.2, 300_000, vecnormalize=True, eval_episodes=10,
                       ppo_extra=CAUTIOUS_PPO)),
-        Task("hammer", "AdroitHandHammer-v1", "hand", -274.856578, 12794.134825156867,
+        Task("hammer", "mbbench/AdroitHandHammer-v2", "hand", -274.856578, 12794.134825156867,
              D4RL_SOURCE, HAMMER_RECIPES, _ADROIT_NOTE, tier_floor="untrained"),
-        Task("door", "AdroitHandDoor-v1", "hand", -56.512833, 2880.5693087298737,
-             D4RL_SOURCE, DOOR_RECIPES, _ADROIT_NOTE, tier_floor="untrained"),
+        Task("door", "mbbench/AdroitHandDoor-v2", "hand", -56.512833, 2880.5693087298737,
+             D4RL_SOURCE, DOOR_RECIPES, _ADROIT_NOTE),
         Task("pen", "AdroitHandPen-v1", "hand", 96.262799, 3076.8331017826877,
-             D4RL_SOURCE, PEN_RECIPES),
+             D4RL_SOURCE, PEN_RECIPES, _ADROIT_NOTE),
         Task("toy", "mbbench/PointMass-v0", "toy", None, None,
              "synthetic task (mbbench.generate.toy); no reference returns"),
     ]

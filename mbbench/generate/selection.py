@@ -1,7 +1,7 @@
 """Stage 2, select: six behaviour policies from six distinct seeds, two per tier.
 
 Returns are placed on a task scale where 0 is the floor (the task's random-policy reference
-return, or the worst evaluated checkpoint where the task has none, or for Ant and Door the
+return, or the worst evaluated checkpoint where the task has none, or for Ant and Hammer the
 untrained networks' return: see :func:`tier_floor`) and 1 is the best evaluated checkpoint of
 any seed. Tier targets on that scale:
 
