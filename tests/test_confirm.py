@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -110,7 +111,8 @@ def test_contenders_are_evaluated_as_behaviour_policies(monkeypatch, override_re
 
     def fake_evaluate_policy(task, recipe, weights, n_episodes, first_seed, sigma):
         seen.update(n=n_episodes, first_seed=first_seed, sigma=sigma)
-        return np.array([1.0, 3.0])
+        return SimpleNamespace(data=SimpleNamespace(episode_returns=np.array([1.0, 3.0])),
+                               success_rate=0.5)
 
     monkeypatch.setattr(confirm, "evaluate_policy", fake_evaluate_policy)
     monkeypatch.setattr(confirm, "check_policy_file", lambda weights, sha: None)
@@ -119,3 +121,4 @@ def test_contenders_are_evaluated_as_behaviour_policies(monkeypatch, override_re
     sigma = tasks.get_task("hopper").recipe("standard").exploration_sigma
     assert seen == {"n": 7, "first_seed": CONFIRM_SEED, "sigma": sigma} and sigma > 0
     assert result["return_mean"] == 2.0 and result["sigma"] == sigma
+    assert result["success_rate"] == 0.5

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import pickle
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -12,7 +13,7 @@ from mbbench import storage
 from mbbench.errors import MbbenchError
 from mbbench.generate import manifest
 from mbbench.generate.pipeline import Generation, generate, generation_tasks
-from mbbench.generate.rollout import run_episodes
+from mbbench.generate.rollout import SUCCESS_STEPS, run_episodes
 from mbbench.generate.selection import (
     SLOTS,
     Checkpoint,
@@ -62,6 +63,39 @@ def test_an_episode_depends_only_on_its_seed():
                                   c.data.observations)
     noiseless = run_episodes(HOPPER, policy, first_seed=3, sigma=0.0, n_envs=2, n_episodes=6)
     assert noiseless.data.sha256() != a.data.sha256()
+
+
+class _GoalAfterSeedSteps(gym.Env):
+    """40-step episodes whose goal holds from step ``seed % 30`` on, so ``40 - seed % 30`` of
+    them succeed: more than ``SUCCESS_STEPS`` exactly when ``seed % 30 < 15``."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t, self.goal_from = 0, seed % 30
+        return np.zeros(1, np.float32), {"success": False}
+
+    def step(self, action):
+        self.t += 1
+        return (np.zeros(1, np.float32), 0.0, False, False,
+                {"success": self.t > self.goal_from})
+
+
+def test_rollouts_record_each_episodes_success_beside_the_data():
+    if "mbbench-test/Goal-v0" not in gym.registry:
+        gym.register("mbbench-test/Goal-v0", entry_point=_GoalAfterSeedSteps,
+                     max_episode_steps=40)
+    task = Task("goal", "mbbench-test/Goal-v0", "locomotion", None, None, "test")
+    out = run_episodes(task, lambda obs: np.zeros((len(obs), 1)), first_seed=8, sigma=0.0,
+                       n_envs=3, n_episodes=12)
+    seeds = 8 + np.arange(12)
+    assert SUCCESS_STEPS == 25  # so the episodes with seed % 30 < 15 succeed
+    np.testing.assert_array_equal(out.episode_success, seeds % 30 < 15)
+    assert out.success_rate == pytest.approx(np.mean(seeds % 30 < 15))
+    assert run_episodes(HOPPER, linear_policy(), first_seed=0, sigma=0.0, n_envs=2,
+                        n_episodes=2).success_rate is None  # Hopper reports no success
 
 
 def test_rollout_needs_exactly_one_budget():

@@ -95,5 +95,7 @@ def collect_behaviour(job: CollectJob) -> dict[str, Any]:
     record = {**expected_record(job), "n_episodes": data.n_episodes,
               "n_transitions": data.n_transitions, "sha256": data.sha256(),
               "mean_return": float(data.episode_returns.mean())}
+    if rollouts.success_rate is not None:
+        record["success_rate"] = rollouts.success_rate
     write_json_atomic(record_path(job.out), record)
     return record

@@ -29,7 +29,7 @@ from typing import Any
 from mbbench.atomic import read_json, write_json_atomic
 from mbbench.generate.collect import check_policy_file
 from mbbench.generate.selection import Checkpoint, contenders, tier_floor
-from mbbench.generate.train import evaluate_policy
+from mbbench.generate.train import evaluate_policy, summarise
 from mbbench.parallel import completed, run_parallel
 from mbbench.tasks import CONFIRM_SEED, get_task
 
@@ -52,10 +52,9 @@ def evaluate_checkpoint(job: ConfirmJob) -> dict[str, Any]:
     check_policy_file(job.weights, job.sha256)
     task = get_task(job.task)
     recipe = task.recipe(job.preset)
-    returns = evaluate_policy(task, recipe, job.weights, recipe.select_episodes, CONFIRM_SEED,
-                              sigma=recipe.exploration_sigma)
-    return {"sha256": job.sha256, "return_mean": float(returns.mean()),
-            "return_std": float(returns.std()), **_protocol(recipe)}
+    rollouts = evaluate_policy(task, recipe, job.weights, recipe.select_episodes, CONFIRM_SEED,
+                               sigma=recipe.exploration_sigma)
+    return {"sha256": job.sha256, **summarise(rollouts), **_protocol(recipe)}
 
 
 def _protocol(recipe) -> dict[str, Any]:
@@ -97,8 +96,8 @@ def confirm_returns(checkpoints: Sequence[Checkpoint], task: str, preset: str,
             measured[result["sha256"]] = result
             write_json_atomic(path, measured)
     rows = [{"seed": c.seed, "step": c.step, "training_return_mean": c.return_mean,
-             "return_mean": measured[c.sha256]["return_mean"],
-             "return_std": measured[c.sha256]["return_std"]}
+             **{k: v for k, v in measured[c.sha256].items()
+                if k in ("return_mean", "return_std", "success_rate")}}
             for c in checkpoints if c.sha256 in measured]
     record = {**protocol, "evaluated_as": "actor + N(0, sigma) collection noise",
               "checkpoints": rows}

@@ -23,6 +23,9 @@ from mbbench.tasks import Task
 
 Policy = Callable[[np.ndarray], np.ndarray]
 
+#: An episode succeeds when ``info["success"]`` holds on more than this many of its steps.
+SUCCESS_STEPS = 25
+
 
 @dataclass(frozen=True)
 class Rollouts:
@@ -30,6 +33,11 @@ class Rollouts:
 
     data: Trajectories
     episode_seeds: np.ndarray  # int64 [n_episodes]
+    episode_success: np.ndarray | None = None  # bool [n_episodes]; None: the env has no success
+
+    @property
+    def success_rate(self) -> float | None:
+        return None if self.episode_success is None else float(self.episode_success.mean())
 
 
 class _Recorder:
@@ -40,6 +48,7 @@ class _Recorder:
             "observations", "actions", "rewards", "next_observations", "terminations",
             "truncations")}
         self.finished: dict[int, tuple[int, int, int]] = {}  # seed -> (env, first step, length)
+        self.success: list[np.ndarray] = []  # one bool row per step, where the env reports it
 
     def record(self, **rows: np.ndarray) -> None:
         """Copy one lockstep row of every column (floats as float32, the stored dtype)."""
@@ -47,7 +56,12 @@ class _Recorder:
             dtype = bool if name in ("terminations", "truncations") else np.float32
             self.steps[name].append(np.array(row, dtype=dtype, copy=True))
 
-    def gather(self, seeds: np.ndarray) -> Trajectories:
+    def record_success(self, info: dict) -> None:
+        if "success" in info:
+            self.success.append(np.asarray(info["success"], dtype=bool)
+                                & np.asarray(info.get("_success", True), dtype=bool))
+
+    def gather(self, seeds: np.ndarray) -> Rollouts:
         env, first, length = (np.array(v, dtype=np.int64)
                               for v in zip(*(self.finished[int(s)] for s in seeds), strict=True))
         starts = np.concatenate([[0], np.cumsum(length)])
@@ -55,7 +69,12 @@ class _Recorder:
                       + np.repeat(first, length))
         env_index = np.repeat(env, length)
         columns = {name: np.stack(rows)[step_index, env_index] for name, rows in self.steps.items()}
-        return Trajectories.from_arrays(**columns, episode_starts=starts)
+        success = None
+        if self.success and len(self.success) == len(self.steps["rewards"]):
+            steps = np.stack(self.success).astype(np.int64)[step_index, env_index]
+            success = np.add.reduceat(steps, starts[:-1]) > SUCCESS_STEPS
+        return Rollouts(Trajectories.from_arrays(**columns, episode_starts=starts), seeds,
+                        success)
 
 
 def run_episodes(
@@ -109,10 +128,11 @@ def _run(envs, policy: Policy, first_seed: int, sigma: float, budget: int | None
         action = np.clip(policy(obs) + noise[np.arange(n_envs), np.minimum(t, horizon - 1)],
                          low, high).astype(space.dtype)
         observed = np.array(obs, dtype=np.float32)  # the env reuses its buffer (copy=False)
-        next_obs, reward, terminated, truncated, _ = envs.step(action)
+        next_obs, reward, terminated, truncated, info = envs.step(action)
         recorder.record(observations=observed, actions=action, rewards=reward,
                         next_observations=next_obs, terminations=terminated,
                         truncations=truncated)
+        recorder.record_success(info)
         t += 1
         step += 1
         done = np.flatnonzero(terminated | truncated)
@@ -125,8 +145,7 @@ def _run(envs, policy: Policy, first_seed: int, sigma: float, budget: int | None
             kept += 1
             if kept_total >= target:
                 bar.close()
-                episode_seeds = np.arange(first_seed, kept, dtype=np.int64)
-                return Rollouts(recorder.gather(episode_seeds), episode_seeds)
+                return recorder.gather(np.arange(first_seed, kept, dtype=np.int64))
         if done.size:
             seeds[done] = next_seed + np.arange(done.size)
             next_seed += done.size

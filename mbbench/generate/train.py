@@ -24,7 +24,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm.auto import tqdm
@@ -33,7 +32,7 @@ from mbbench.atomic import read_json, replace_directory, write_json_atomic
 from mbbench.errors import MbbenchError
 from mbbench.generate.envs import make_env
 from mbbench.generate.policy_io import export_sb3_policy, load_policy
-from mbbench.generate.rollout import run_episodes
+from mbbench.generate.rollout import Rollouts, run_episodes
 from mbbench.tasks import EVAL_SEED, Recipe, Task, get_task
 
 PROGRESS = "progress.json"
@@ -60,15 +59,23 @@ def read_progress(directory: str | Path) -> dict[str, Any] | None:
 
 def evaluate_policy(task: Task, recipe: Recipe, weights: str | Path,
                     n_episodes: int | None = None, first_seed: int = EVAL_SEED,
-                    sigma: float = 0.0) -> np.ndarray:
-    """Returns of the weights-only policy on ``n_episodes`` fixed seeds from ``first_seed``
+                    sigma: float = 0.0) -> Rollouts:
+    """Episodes of the weights-only policy on ``n_episodes`` fixed seeds from ``first_seed``
     (default: the recipe's evaluation episodes from EVAL_SEED). ``sigma = 0`` evaluates the
     deterministic actor; the recipe's exploration sigma evaluates the behaviour policy that
     generates the data (the actor plus the collection noise)."""
     n_episodes = recipe.eval_episodes if n_episodes is None else n_episodes
-    rollouts = run_episodes(task, load_policy(weights), first_seed=first_seed, sigma=sigma,
-                            n_envs=min(recipe.collect_envs, n_episodes), n_episodes=n_episodes)
-    return rollouts.data.episode_returns
+    return run_episodes(task, load_policy(weights), first_seed=first_seed, sigma=sigma,
+                        n_envs=min(recipe.collect_envs, n_episodes), n_episodes=n_episodes)
+
+
+def summarise(rollouts: Rollouts) -> dict[str, Any]:
+    """Mean and std of the episodes' returns, and their success rate where the env has one."""
+    returns = rollouts.data.episode_returns
+    summary = {"return_mean": float(returns.mean()), "return_std": float(returns.std())}
+    if rollouts.success_rate is not None:
+        summary["success_rate"] = rollouts.success_rate
+    return summary
 
 
 def train_seed(job: TrainJob) -> dict[str, Any]:
@@ -173,10 +180,10 @@ class _Checkpointer(BaseCallback):
             epsilon=getattr(env, "epsilon", 1e-8), clip_obs=getattr(env, "clip_obs", 10.0),
             extra={"task": self.task.name, "seed": self.record["seed"], "step": step},
         )
-        returns = evaluate_policy(self.task, self.recipe, self.directory / name)
+        rollouts = evaluate_policy(self.task, self.recipe, self.directory / name)
+        returns = rollouts.data.episode_returns
         self.record["checkpoints"].append({
-            "step": step, "weights": name, "sha256": sha,
-            "return_mean": float(returns.mean()), "return_std": float(returns.std()),
+            "step": step, "weights": name, "sha256": sha, **summarise(rollouts),
             "returns": returns.astype(float).round(4).tolist(),
         })
         tqdm.write(f"{self.task.name} seed {self.record['seed']} step {step}: return "
