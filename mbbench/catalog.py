@@ -1,8 +1,10 @@
 """Resolve a dataset name to :class:`Trajectories`: local Minari datasets and built-in toys.
 
 Built-in toy datasets need no generation: ``toy`` (alias of ``mbbench/toy/default-mixed-v0``),
-``toy-imbalanced`` and ``toy-noisy`` are rebuilt deterministically on request, in milliseconds.
-A local Minari dataset with the same id takes precedence.
+``toy-imbalanced`` and ``toy-noisy`` are rebuilt deterministically on request, in milliseconds;
+so is ``toy-tiered`` (``mbbench/toy/tiered-mixed-v0``), the downstream toy, where the experts'
+data teach a better policy than the whole mix. A local Minari dataset with the same id takes
+precedence.
 """
 
 from __future__ import annotations
@@ -13,8 +15,13 @@ from mbbench.errors import MbbenchError
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.tasks import VARIANTS
 
-TOY_IDS = {f"mbbench/toy/default-{variant}-v0": variant for variant in VARIANTS}
-ALIASES = {"toy": "mbbench/toy/default-mixed-v0"} | {
+#: The downstream toy: tiers along one axis, 20 episodes per behaviour.
+TIERED_TOY = ToyConfig(layout="tiered", separation=0.5, episodes_per_behaviour=20, seed=4)
+#: id -> (config, preset, variant) of every built-in toy.
+TOY_IDS = {f"mbbench/toy/default-{variant}-v0": (ToyConfig(), "default", variant)
+           for variant in VARIANTS} | {
+    "mbbench/toy/tiered-mixed-v0": (TIERED_TOY, "tiered", "mixed")}
+ALIASES = {"toy": "mbbench/toy/default-mixed-v0", "toy-tiered": "mbbench/toy/tiered-mixed-v0"} | {
     f"toy-{variant}": f"mbbench/toy/default-{variant}-v0" for variant in VARIANTS
 }
 
@@ -34,7 +41,8 @@ def load_dataset(name: str, verify: bool = False) -> Trajectories:
     if storage.exists(dataset_id):
         return storage.load_dataset(dataset_id, verify=verify)
     if dataset_id in TOY_IDS:
-        return make_toy_dataset(ToyConfig(), TOY_IDS[dataset_id]).with_metadata(id=dataset_id)
+        config, preset, variant = TOY_IDS[dataset_id]
+        return make_toy_dataset(config, variant).with_metadata(id=dataset_id, preset=preset)
     known = ", ".join(storage.list_datasets("mbbench/") + list(ALIASES)) or "none"
     raise MbbenchError(f"unknown dataset {name!r}; available: {known}")
 

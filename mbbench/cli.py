@@ -137,6 +137,27 @@ def _cmd_run(args: argparse.Namespace) -> None:
     print(f"results: {args.results}")
 
 
+def _cmd_downstream(args: argparse.Namespace) -> None:
+    from mbbench.benchmark.campaign import split_params
+    from mbbench.benchmark.downstream import ORACLE, format_downstream, run_downstream
+    from mbbench.methods.base import parse_param_list
+    from mbbench.methods.registry import get_method
+
+    names = [m.strip() for m in args.method.split(",") if m.strip()]
+    classes = [get_method(name) for name in names if name != ORACLE]
+    rows = run_downstream(
+        names, catalog.resolve_many(args.dataset),
+        [a.strip() for a in args.algos.split(",") if a.strip()], _seeds(args),
+        budget=args.budget, backend=args.backend, steps=args.steps, eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes,
+        params=split_params(classes, parse_param_list(args.param)), results=args.results,
+        min_share=args.min_share, workers=args.workers, parallel_backend=args.parallel,
+        force=args.force, progress=not args.quiet, max_memory_gb=args.max_memory,
+    )
+    print(format_downstream(rows))
+    print(f"results: {args.results}")
+
+
 def _cmd_rescore(args: argparse.Namespace) -> None:
     from mbbench.benchmark.rescore import format_rescore, rescore
 
@@ -250,24 +271,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("name", nargs="?", help="document this method's hyperparameters")
 
     p = add("run", _cmd_run, "evaluate methods on datasets over seeds; append rows to a store")
-    p.add_argument("--method", required=True, help="method name(s), comma-separated")
-    p.add_argument("--dataset", required=True,
-                   help="dataset id(s), comma-separated, built-in names (toy, toy-noisy, ...) "
-                        "or 'all' (every local mbbench dataset)")
-    p.add_argument("--seeds", type=int, default=1, help="number of seeds (default 1)")
-    p.add_argument("--first-seed", type=int, default=0, help="seeds run from this one")
-    p.add_argument("--param", action="append", metavar="KEY=VALUE",
-                   help="hyperparameter for every method that has KEY; METHOD:KEY=VALUE for one")
-    p.add_argument("--results", default="runs/results.jsonl", help="results store (JSON lines)")
-    p.add_argument("--workers", type=int, default=1, help="parallel worker processes")
+    _campaign_options(p, "method name(s), comma-separated")
     p.add_argument("--backend", default="loky", choices=["loky", "ray"],
                    help="joblib backend; ray needs the ray extra")
     p.add_argument("--time-limit", type=float, default=None, help="seconds per run")
-    p.add_argument("--max-memory", type=float, default=None, metavar="GB",
-                   help="stop a job whose worker's resident memory passes GB (a failed row); "
-                        "runs every job in a worker process")
-    p.add_argument("--force", action="store_true", help="recompute rows already in the store")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    p = add("downstream", _cmd_downstream,
+            "train offline policies on each method's clusters and on the whole dataset; "
+            "append Multi / Uni* / Uni-offline / Oracle Uni* rows to a store")
+    _campaign_options(p, "method name(s), comma-separated; 'oracle' for the true behaviours")
+    p.add_argument("--algos", default="bc", help="bc, crr, td3bc, iql, comma-separated")
+    p.add_argument("--budget", default="standard",
+                   help="smoke, standard (default: 5,000 steps, checkpoints every 1,000, 20 "
+                        "final evaluation episodes) or paper (1M steps)")
+    p.add_argument("--steps", type=int, help="gradient steps per policy (overrides --budget)")
+    p.add_argument("--eval-every", type=int, help="checkpoint interval for the learning curves")
+    p.add_argument("--eval-episodes", type=int, help="episodes of each final evaluation")
+    p.add_argument("--backend", default="torch", choices=["torch", "d3rlpy"],
+                   help="lean torch loops (default) or d3rlpy 2.8.0 (the downstream extra)")
+    p.add_argument("--min-share", type=float, default=0.01,
+                   help="clusters under this share of the transitions are skipped")
+    p.add_argument("--parallel", default="loky", choices=["loky", "ray"],
+                   help="how --workers fan out; ray needs the ray extra")
 
     p = add("rescore", _cmd_rescore,
             "recompute every row's scores from its stored labels (no clustering)")
@@ -316,6 +341,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--zoo", default="zoo", help="policy zoo to collect from")
     p.add_argument("--out", default="runs/demo", help="folder for results and leaderboard")
     return parser
+
+
+def _campaign_options(p: argparse.ArgumentParser, method_help: str) -> None:
+    """The options `run` and `downstream` share: what to run, where rows go, how to fan out."""
+    p.add_argument("--method", required=True, help=method_help)
+    p.add_argument("--dataset", required=True,
+                   help="dataset id(s), comma-separated, built-in names (toy, toy-noisy, ...) "
+                        "or 'all' (every local mbbench dataset)")
+    p.add_argument("--seeds", type=int, default=1, help="number of seeds (default 1)")
+    p.add_argument("--first-seed", type=int, default=0, help="seeds run from this one")
+    p.add_argument("--param", action="append", metavar="KEY=VALUE",
+                   help="hyperparameter for every method that has KEY; METHOD:KEY=VALUE for one")
+    p.add_argument("--results", default="runs/results.jsonl", help="results store (JSON lines)")
+    p.add_argument("--workers", type=int, default=1, help="parallel worker processes")
+    p.add_argument("--max-memory", type=float, default=None, metavar="GB",
+                   help="stop a job whose worker's resident memory passes GB (a failed row); "
+                        "runs every job in a worker process")
+    p.add_argument("--force", action="store_true", help="recompute rows already in the store")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def _interrupt(signum, frame) -> None:

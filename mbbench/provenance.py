@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import subprocess
+from datetime import UTC, datetime
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -11,6 +12,14 @@ PACKAGES = ("mbbench", "numpy", "scipy", "scikit-learn", "torch", "minari")
 #: The simulator and training stack, recorded with every generated dataset.
 GENERATOR_PACKAGES = ("mbbench", "numpy", "torch", "mujoco", "gymnasium", "gymnasium-robotics",
                       "stable-baselines3", "minari")
+#: What decides a downstream row: the learners and the simulators that evaluate them.
+DOWNSTREAM_PACKAGES = PACKAGES + ("mujoco", "gymnasium", "gymnasium-robotics", "d3rlpy")
+
+
+def row_provenance(packages: tuple[str, ...] = PACKAGES) -> dict[str, object]:
+    """The ``versions``, ``git_commit`` and ``timestamp`` fields of a result row."""
+    return {"versions": package_versions(packages), "git_commit": git_commit(),
+            "timestamp": datetime.now(UTC).isoformat(timespec="seconds")}
 
 
 @functools.cache

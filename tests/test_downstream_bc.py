@@ -28,8 +28,8 @@ def test_bc_on_the_expert_cluster_beats_bc_on_the_mix(tiered):
     experts = np.flatnonzero(tiered.labels == 0)
     uni = train_bc(Transitions.of_episodes(tiered, experts), steps=1500, seed=0)
     multi = train_bc(Transitions.of_episodes(tiered), steps=1500, seed=0)
-    uni_return = evaluate_online(toy, uni.act, n_episodes=16).mean()
-    multi_return = evaluate_online(toy, multi.act, n_episodes=16).mean()
+    uni_return = evaluate_online(toy, uni.act, n_episodes=16).summary()["return_mean"]
+    multi_return = evaluate_online(toy, multi.act, n_episodes=16).summary()["return_mean"]
     expert_data = tiered.episode_returns[experts].mean()
     # the mix averages the tiers' biases: it behaves like an intermediate, the cluster like
     # the expert that generated it
@@ -68,9 +68,9 @@ def test_the_torch_bc_agrees_with_d3rlpy_on_the_same_data(tiered):
     ours, theirs = [], []
     for seed in (0, 1):
         actor = train_bc(Transitions.of_episodes(tiered, experts), steps=1500, seed=seed)
-        ours.append(evaluate_online(toy, actor.act, n_episodes=16).mean())
-        theirs.append(evaluate_online(toy, train_d3rlpy("bc", tiered, experts, 1500, seed),
-                                      n_episodes=16).mean())
+        ours.append(evaluate_online(toy, actor.act, n_episodes=16).summary()["return_mean"])
+        act = train_d3rlpy("bc", tiered, tiered.rows_of_episodes(experts), 1500, seed)
+        theirs.append(evaluate_online(toy, act, n_episodes=16).summary()["return_mean"])
     assert abs(np.mean(ours) - np.mean(theirs)) < 2.5, (ours, theirs)
 
 

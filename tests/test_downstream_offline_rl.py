@@ -34,9 +34,10 @@ def test_offline_rl_on_the_mix_improves_on_bc_on_the_mix(mix, name):
     the experts' return (-9 to -13 for TD3+BC, IQL and d3rlpy's versions, seeds 0 and 1)."""
     train, _ = ALGORITHMS[name]
     toy = get_task("toy")
-    learned = evaluate_online(toy, train(mix, steps=1500, seed=0).act, n_episodes=16)
-    bc = evaluate_online(toy, train_bc(mix, steps=1500, seed=0).act, n_episodes=16)
-    assert learned.mean() > bc.mean() + 10.0, (learned.mean(), bc.mean())
+    learned, bc = (evaluate_online(toy, trainer(mix, steps=1500, seed=0).act,
+                                   n_episodes=16).summary()["return_mean"]
+                   for trainer in (train, train_bc))
+    assert learned > bc + 10.0, (learned, bc)
 
 
 @pytest.mark.parametrize("name", ALGORITHMS)

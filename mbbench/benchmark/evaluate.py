@@ -14,7 +14,6 @@ import time
 import traceback
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -28,7 +27,7 @@ from mbbench.errors import MbbenchError
 from mbbench.methods.base import ClusteringMethod
 from mbbench.methods.registry import get_method
 from mbbench.metrics import score_labels
-from mbbench.provenance import git_commit, package_versions
+from mbbench.provenance import row_provenance
 
 MethodSpec = str | type[ClusteringMethod] | ClusteringMethod
 
@@ -159,7 +158,7 @@ def failed_job(job: Job, reason: str) -> Outcome:
     worker process died)."""
     name = job.method if isinstance(job.method, str) else job.method.name
     row = ResultRow(method=name, dataset=job.dataset, seed=job.seed, params=job.params,
-                    error=reason, **_provenance())
+                    error=reason, **row_provenance())
     return Outcome(row, None)
 
 
@@ -197,14 +196,6 @@ def _read_only(data: Trajectories) -> Iterator[Trajectories]:
                 a.flags.writeable = True
 
 
-def _provenance() -> dict[str, Any]:
-    return {
-        "versions": package_versions(),
-        "git_commit": git_commit(),
-        "timestamp": datetime.now(UTC).isoformat(timespec="seconds"),
-    }
-
-
 def _base_row(method: ClusteringMethod, data: Trajectories, seed: int) -> ResultRow:
     meta = data.metadata
     params, runtime = method.identity_params()
@@ -212,7 +203,7 @@ def _base_row(method: ClusteringMethod, data: Trajectories, seed: int) -> Result
         method=method.name, params=params, runtime=runtime, track=method.track,
         dataset=meta.get("id", "in-memory"), dataset_sha256=data.sha256(),
         task=meta.get("task"), preset=meta.get("preset"), variant=meta.get("variant"),
-        seed=int(seed), **_provenance(),
+        seed=int(seed), **row_provenance(),
     )
 
 

@@ -40,6 +40,9 @@ def rescore_file(path: str | Path) -> list[Rescored]:
     datasets: dict[str, Trajectories] = {}
     out = []
     for row in store.read():
+        if row.kind != "clustering":  # downstream rows score policies, not labels
+            out.append(Rescored(str(path), row, "downstream"))
+            continue
         if not row.ok:
             out.append(Rescored(str(path), row, "failed-row"))
             continue
@@ -87,7 +90,8 @@ def format_rescore(results: Sequence[Rescored]) -> str:
     for file in dict.fromkeys(r.file for r in results):
         mine = [r for r in results if r.file == file]
         counts = {o: sum(r.outcome == o for r in mine)
-                  for o in ("same", "differs", "no-labels", "failed-row", "error")}
+                  for o in ("same", "differs", "no-labels", "failed-row", "error",
+                            "downstream")}
         lines.append(f"{file}: " + ", ".join(f"{n} {o}" for o, n in counts.items() if n))
         for r in mine:
             if r.outcome in ("differs", "error"):

@@ -19,7 +19,8 @@ from mbbench.errors import MbbenchError
 
 #: Row format written by this version; older files are rewritten once, not read with shims.
 SCHEMA = 2
-KINDS = ("clustering",)
+#: "clustering": a method's labels and their ARI; "downstream": policies learned from them.
+KINDS = ("clustering", "downstream")
 
 
 @dataclass
@@ -49,6 +50,10 @@ class ResultRow:
     labels_sha256: str | None = None  # of the stored labels (see mbbench.benchmark.labels)
     time_s: float | None = None
     peak_memory_mb: float | None = None
+    # kind "downstream": how the policies were trained (part of the identity) and what they
+    # scored (Multi, Uni*, Uni-offline, Oracle Uni*, every cluster's policy and curve)
+    training: dict[str, Any] = field(default_factory=dict)
+    downstream: dict[str, Any] = field(default_factory=dict)
     # provenance
     versions: dict[str, str] = field(default_factory=dict)
     git_commit: str | None = None
@@ -61,9 +66,11 @@ class ResultRow:
         return self.status == "ok"
 
     def identity(self) -> tuple:
-        """What makes two rows the same measurement: a rerun replaces, never duplicates."""
-        return (self.kind, self.method, canonical_json(self.params),
+        """What makes two rows the same measurement: a rerun replaces, never duplicates. A
+        downstream row is also told apart by its training (algorithm, budget, backend)."""
+        base = (self.kind, self.method, canonical_json(self.params),
                 self.dataset_sha256 or self.dataset, self.seed)
+        return base + (canonical_json(self.training),) if self.kind == "downstream" else base
 
     def identity_hash(self) -> str:
         """A short, filename-safe digest of :meth:`identity` (names the labels sidecar)."""

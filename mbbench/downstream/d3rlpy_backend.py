@@ -11,7 +11,7 @@ terminations, timeouts = truncations that are not terminations.
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -30,16 +30,21 @@ def _d3rlpy():
     return d3rlpy
 
 
-def mdp_dataset(data: Trajectories, episodes: np.ndarray | None = None):
-    """The steps of ``episodes`` (all when None) as a d3rlpy ``MDPDataset``."""
+def mdp_dataset(data: Trajectories, rows: np.ndarray | None = None):
+    """The steps ``rows`` (all when None) as a d3rlpy ``MDPDataset``. A per-transition cluster
+    need not be whole episodes: wherever the next kept row is not the next step of the data,
+    the segment ends there as a timeout (the MDP did not end, the data did)."""
     d3rlpy = _d3rlpy()
-    rows = (np.arange(data.n_transitions) if episodes is None
-            else data.rows_of_episodes(np.asarray(episodes)))
+    rows = np.arange(data.n_transitions) if rows is None else np.asarray(rows)
+    if rows.size == 0:
+        raise MbbenchError("no transitions to learn from (empty set of rows)")
     terminals = data.terminations[rows]
+    cut = np.append(rows[1:] != rows[:-1] + 1, True)
+    timeouts = (data.truncations[rows] | cut) & ~terminals
     return d3rlpy.dataset.MDPDataset(
         observations=data.observations[rows], actions=data.actions[rows],
         rewards=data.rewards[rows], terminals=terminals.astype(np.float32),
-        timeouts=(data.truncations[rows] & ~terminals).astype(np.float32),
+        timeouts=timeouts.astype(np.float32),
         action_space=d3rlpy.constants.ActionSpace.CONTINUOUS)
 
 
@@ -47,17 +52,31 @@ def mdp_dataset(data: Trajectories, episodes: np.ndarray | None = None):
 ALGORITHMS = {"bc": "BCConfig", "crr": "CRRConfig", "td3bc": "TD3PlusBCConfig",
               "iql": "IQLConfig"}
 
+Act = Callable[[np.ndarray], np.ndarray]
 
-def train_d3rlpy(algorithm: str, data: Trajectories, episodes: np.ndarray | None, steps: int,
-                 seed: int) -> Callable[[np.ndarray], np.ndarray]:
-    """d3rlpy's ``algorithm`` (its default config) for ``steps`` gradient steps on the steps of
-    ``episodes``; returns its predict function."""
+
+def train_d3rlpy(algorithm: str, data: Trajectories, rows: np.ndarray | None, steps: int,
+                 seed: int, checkpoints: Sequence[int] = (),
+                 on_checkpoint: Callable[[int, Act], None] | None = None) -> Act:
+    """d3rlpy's ``algorithm`` (its default config) for ``steps`` gradient steps on ``rows``
+    (all when None); returns its predict function. Training pauses at each of ``checkpoints``
+    to call ``on_checkpoint(step, predict)`` (d3rlpy's ``fit`` continues where it stopped)."""
     if algorithm not in ALGORITHMS:
         raise MbbenchError(f"unknown algorithm {algorithm!r}; known: {', '.join(ALGORITHMS)}")
     d3rlpy = _d3rlpy()
     d3rlpy.seed(seed)
     algo = getattr(d3rlpy.algos, ALGORITHMS[algorithm])().create(device="cpu:0")
-    algo.fit(mdp_dataset(data, episodes), n_steps=steps, n_steps_per_epoch=steps,
-             show_progress=False, save_interval=steps + 1,
-             logger_adapter=d3rlpy.logging.NoopAdapterFactory())
-    return lambda obs: algo.predict(np.asarray(obs, dtype=np.float32))
+    dataset = mdp_dataset(data, rows)
+
+    def predict(obs: np.ndarray) -> np.ndarray:
+        return algo.predict(np.asarray(obs, dtype=np.float32))
+
+    done = 0
+    for stop in sorted({s for s in checkpoints if 0 < s < steps} | {steps}):
+        algo.fit(dataset, n_steps=stop - done, n_steps_per_epoch=stop - done,
+                 show_progress=False, save_interval=steps + 1,
+                 logger_adapter=d3rlpy.logging.NoopAdapterFactory())
+        done = stop
+        if on_checkpoint is not None and stop in checkpoints:
+            on_checkpoint(stop, predict)
+    return predict

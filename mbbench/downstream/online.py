@@ -12,13 +12,13 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mbbench.generate.rollout import run_episodes
+from mbbench.generate.rollout import Rollouts, run_episodes
 from mbbench.tasks import DOWNSTREAM_EVAL_SEED, Task
 
 
 def evaluate_online(task: Task, act: Callable[[np.ndarray], np.ndarray], n_episodes: int,
-                    n_envs: int = 8, first_seed: int = DOWNSTREAM_EVAL_SEED) -> np.ndarray:
-    """The returns of ``n_episodes`` episodes of the deterministic policy ``act``."""
-    rollouts = run_episodes(task, act, first_seed=first_seed, sigma=0.0,
-                            n_envs=min(n_envs, n_episodes), n_episodes=n_episodes)
-    return rollouts.data.episode_returns
+                    n_envs: int = 8, first_seed: int = DOWNSTREAM_EVAL_SEED) -> Rollouts:
+    """``n_episodes`` episodes of the deterministic policy ``act`` (their returns, and their
+    success where the env reports it: ``.summary()``)."""
+    return run_episodes(task, act, first_seed=first_seed, sigma=0.0,
+                        n_envs=min(n_envs, n_episodes), n_episodes=n_episodes)

@@ -29,7 +29,7 @@ from typing import Any
 from mbbench.atomic import read_json, write_json_atomic
 from mbbench.generate.collect import check_policy_file
 from mbbench.generate.selection import Checkpoint, contenders, tier_floor
-from mbbench.generate.train import evaluate_policy, summarise
+from mbbench.generate.train import evaluate_policy
 from mbbench.parallel import completed, run_parallel
 from mbbench.tasks import CONFIRM_SEED, get_task
 
@@ -54,7 +54,7 @@ def evaluate_checkpoint(job: ConfirmJob) -> dict[str, Any]:
     recipe = task.recipe(job.preset)
     rollouts = evaluate_policy(task, recipe, job.weights, recipe.select_episodes, CONFIRM_SEED,
                                sigma=recipe.exploration_sigma)
-    return {"sha256": job.sha256, **summarise(rollouts), **_protocol(recipe)}
+    return {"sha256": job.sha256, **rollouts.summary(), **_protocol(recipe)}
 
 
 def _protocol(recipe) -> dict[str, Any]:

@@ -39,6 +39,14 @@ class Rollouts:
     def success_rate(self) -> float | None:
         return None if self.episode_success is None else float(self.episode_success.mean())
 
+    def summary(self) -> dict[str, float]:
+        """Mean and std of the episodes' returns, and their success rate where there is one."""
+        returns = self.data.episode_returns
+        summary = {"return_mean": float(returns.mean()), "return_std": float(returns.std())}
+        if self.success_rate is not None:
+            summary["success_rate"] = self.success_rate
+        return summary
+
 
 class _Recorder:
     """The history of a lockstep run and the episodes that finished in it."""

@@ -69,15 +69,6 @@ def evaluate_policy(task: Task, recipe: Recipe, weights: str | Path,
                         n_envs=min(recipe.collect_envs, n_episodes), n_episodes=n_episodes)
 
 
-def summarise(rollouts: Rollouts) -> dict[str, Any]:
-    """Mean and std of the episodes' returns, and their success rate where the env has one."""
-    returns = rollouts.data.episode_returns
-    summary = {"return_mean": float(returns.mean()), "return_std": float(returns.std())}
-    if rollouts.success_rate is not None:
-        summary["success_rate"] = rollouts.success_rate
-    return summary
-
-
 def train_seed(job: TrainJob) -> dict[str, Any]:
     """Train (or finish training) one seed; return its final progress record."""
     torch.set_num_threads(1)  # small MLPs: one thread is fastest and workers do not fight
@@ -183,7 +174,7 @@ class _Checkpointer(BaseCallback):
         rollouts = evaluate_policy(self.task, self.recipe, self.directory / name)
         returns = rollouts.data.episode_returns
         self.record["checkpoints"].append({
-            "step": step, "weights": name, "sha256": sha, **summarise(rollouts),
+            "step": step, "weights": name, "sha256": sha, **rollouts.summary(),
             "returns": returns.astype(float).round(4).tolist(),
         })
         tqdm.write(f"{self.task.name} seed {self.record['seed']} step {step}: return "

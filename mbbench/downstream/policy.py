@@ -1,0 +1,103 @@
+"""One offline policy: train an algorithm on a set of a dataset's rows, evaluate it online.
+
+The one interface over both backends: the lean torch loops (:mod:`.bc`, :mod:`.crr`,
+:mod:`.td3bc`, :mod:`.iql`) and d3rlpy itself (:mod:`.d3rlpy_backend`). Both train the same
+rows with the same algorithm defaults and are evaluated by the same online protocol
+(:mod:`.online`) at the same checkpoints, so a learning curve from one backend can be laid over
+the other's. A diverging loss raises :class:`~mbbench.errors.MbbenchError` naming the step.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from mbbench.data import Trajectories
+from mbbench.downstream.batches import Transitions
+from mbbench.downstream.bc import BCConfig, train_bc
+from mbbench.downstream.crr import CRRConfig, train_crr
+from mbbench.downstream.iql import IQLConfig, train_iql
+from mbbench.downstream.online import evaluate_online
+from mbbench.downstream.td3bc import TD3BCConfig, train_td3bc
+from mbbench.errors import MbbenchError
+from mbbench.tasks import Task
+
+#: The lean torch trainers and their (d3rlpy-default) configs, by short name.
+TRAINERS: dict[str, tuple[Callable, type]] = {
+    "bc": (train_bc, BCConfig), "crr": (train_crr, CRRConfig),
+    "td3bc": (train_td3bc, TD3BCConfig), "iql": (train_iql, IQLConfig),
+}
+BACKENDS = ("torch", "d3rlpy")
+
+Act = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class TrainingSpec:
+    """How every policy of a downstream run is trained and evaluated (one setting for all)."""
+
+    algorithm: str  # bc, crr, td3bc or iql
+    steps: int  # gradient steps
+    eval_every: int = 0  # > 0: also evaluate every this many steps (the learning curve)
+    eval_episodes: int = 20  # episodes of the final evaluation (the paper: 20)
+    curve_episodes: int = 10  # episodes of each intermediate checkpoint
+    backend: str = "torch"
+
+    def __post_init__(self) -> None:
+        if self.algorithm not in TRAINERS:
+            raise MbbenchError(f"unknown algorithm {self.algorithm!r}; known: "
+                               f"{', '.join(TRAINERS)}")
+        if self.backend not in BACKENDS:
+            raise MbbenchError(f"unknown backend {self.backend!r}; known: {', '.join(BACKENDS)}")
+        for name in ("steps", "eval_episodes", "curve_episodes"):
+            if getattr(self, name) < 1:
+                raise MbbenchError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.eval_every < 0:
+            raise MbbenchError(f"eval_every must be >= 0, got {self.eval_every}")
+
+    @property
+    def checkpoints(self) -> list[int]:
+        """Gradient steps at which the policy is evaluated, the last one included."""
+        every = range(self.eval_every, self.steps, self.eval_every) if self.eval_every else []
+        return [*every, self.steps]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The spec and the algorithm's hyperparameters: a row's training identity."""
+        config = dataclasses.asdict(TRAINERS[self.algorithm][1]())
+        return {**dataclasses.asdict(self), "hyperparameters": config}
+
+
+def train_and_evaluate(task: Task, data: Trajectories, rows: np.ndarray, spec: TrainingSpec,
+                       seed: int, report: Callable[[str], None] | None = None
+                       ) -> list[dict[str, Any]]:
+    """Train ``spec.algorithm`` on ``rows`` of ``data`` with ``seed``; return the learning
+    curve, one ``{"step", "return_mean", "return_std"[, "success_rate"]}`` per checkpoint (the
+    last is the final policy, on ``eval_episodes`` episodes)."""
+    torch.set_num_threads(1)
+    curve: list[dict[str, Any]] = []
+
+    def evaluate(step: int, act: Act) -> None:
+        episodes = spec.eval_episodes if step == spec.steps else spec.curve_episodes
+        curve.append({"step": step, **evaluate_online(task, act, episodes).summary()})
+        if report is not None:
+            report(f"step {step}: return {curve[-1]['return_mean']:.1f}")
+
+    if spec.backend == "d3rlpy":
+        from mbbench.downstream.d3rlpy_backend import train_d3rlpy
+
+        train_d3rlpy(spec.algorithm, data, rows, spec.steps, seed, spec.checkpoints, evaluate)
+        return curve
+    trainer, config = TRAINERS[spec.algorithm]
+    checkpoints = set(spec.checkpoints)
+
+    def on_step(step: int, loss: float, actor) -> None:
+        if step in checkpoints:
+            evaluate(step, actor.act)
+
+    trainer(Transitions.of_rows(data, rows), spec.steps, seed, config(), on_step)
+    return curve

@@ -1,0 +1,143 @@
+"""`mbbench downstream`: rows with Multi, Uni*, Uni-offline and Oracle Uni*, policies trained
+once and reused, resume after an interruption, failed rows, and one-line errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mbbench.benchmark import downstream
+from mbbench.benchmark.downstream import HEADLINES, run_downstream
+from mbbench.benchmark.results import ResultStore
+from mbbench.errors import MbbenchError
+
+TINY = {"steps": 40, "eval_every": 20, "eval_episodes": 2}
+
+
+@pytest.fixture
+def counted(monkeypatch):
+    """Count the policies actually trained (workers=1 trains in this process)."""
+    calls = []
+    train = downstream.train_and_evaluate
+
+    def counting(task, data, rows, spec, seed, report=None):
+        calls.append((rows.size, spec.algorithm, seed))
+        return train(task, data, rows, spec, seed)
+
+    monkeypatch.setattr(downstream, "train_and_evaluate", counting)
+    return calls
+
+
+def run(tmp_path, methods=("oracle", "kmeans-taat"), **kwargs):
+    settings = {"algorithms": ["bc"], "seeds": [0], "results": tmp_path / "r.jsonl",
+                "progress": False, "report": lambda line: None, **TINY, **kwargs}
+    return run_downstream(list(methods), ["toy-tiered"], **settings)
+
+
+def test_rows_hold_the_four_headline_numbers_and_every_cluster(tmp_path, counted):
+    rows = run(tmp_path)
+    assert [r.method for r in rows] == ["oracle", "kmeans-taat"]
+    assert all(r.ok and r.kind == "downstream" for r in rows), [r.error for r in rows]
+    oracle, kmeans = rows
+    for row in rows:
+        assert set(HEADLINES) <= set(row.downstream)
+        assert [p["step"] for p in row.downstream["multi"]["curve"]] == [20, 40]
+        assert row.downstream["uni_star"]["score"] == max(c["score"]
+                                                          for c in row.downstream["clusters"])
+        assert row.training["algorithm"] == "bc" and row.training["steps"] == 40
+        assert row.versions["d3rlpy"] and row.labels_sha256
+    assert oracle.downstream["uni_star"] == oracle.downstream["oracle_uni_star"]
+    assert oracle.downstream["multi"] == kmeans.downstream["multi"]  # the same policy
+    # Multi + 6 behaviours, and only the k-means clusters that are not a behaviour exactly
+    distinct = {c["transitions"] for c in kmeans.downstream["clusters"]}
+    assert len(counted) <= 7 + len(distinct)
+    # the k-means row reused the labels of the clustering row it stored first
+    stored = ResultStore(tmp_path / "r.jsonl").read()
+    clustering = [r for r in stored if r.kind == "clustering"]
+    assert [r.method for r in clustering] == ["kmeans-taat"]
+    assert clustering[0].labels_sha256 == kmeans.labels_sha256
+
+
+def test_a_rerun_serves_rows_and_policies_from_the_store(tmp_path, counted):
+    first = run(tmp_path)
+    trained = len(counted)
+    again = run(tmp_path)
+    assert len(counted) == trained and all(r.cached for r in again)
+    assert [r.downstream for r in again] == [r.downstream for r in first]
+    more = run(tmp_path, seeds=[0, 1])  # a new seed trains only its own policies
+    assert sum(seed == 1 for _, _, seed in counted) == len(counted) - trained
+    assert len(more) == 4
+
+
+def test_an_interrupted_run_resumes_with_the_missing_policies(tmp_path, counted, monkeypatch):
+    train = downstream.train_and_evaluate
+
+    def interrupted_at_the_fourth(task, data, rows, spec, seed, report=None):
+        if len(counted) == 3:
+            raise KeyboardInterrupt
+        return train(task, data, rows, spec, seed)
+
+    monkeypatch.setattr(downstream, "train_and_evaluate", interrupted_at_the_fourth)
+    with pytest.raises(KeyboardInterrupt):
+        run(tmp_path, methods=["oracle"])
+    assert len(list((tmp_path / "r.jsonl.policies").glob("*.json"))) == 3
+    counted.clear()
+    monkeypatch.setattr(downstream, "train_and_evaluate", train)
+    rows = run(tmp_path, methods=["oracle"])
+    assert rows[0].ok
+    assert len(list((tmp_path / "r.jsonl.policies").glob("*.json"))) == 7
+
+
+def test_a_diverging_policy_gives_a_failed_row_and_the_rest_goes_on(tmp_path, monkeypatch):
+    train = downstream.train_and_evaluate
+
+    def diverging_on_small_sets(task, data, rows, spec, seed, report=None):
+        if spec.algorithm == "td3bc" and rows.size < data.n_transitions:
+            raise MbbenchError("TD3+BC diverged: loss nan at gradient step 7")
+        return train(task, data, rows, spec, seed)
+
+    monkeypatch.setattr(downstream, "train_and_evaluate", diverging_on_small_sets)
+    rows = run(tmp_path, methods=["oracle"], algorithms=["bc", "td3bc"], steps=10,
+               eval_every=0)
+    bc, td3bc = rows
+    assert bc.ok and not td3bc.ok
+    assert "TD3+BC diverged: loss nan at gradient step 7" in td3bc.error
+    assert "behaviour" in td3bc.error  # names the training set
+    monkeypatch.setattr(downstream, "train_and_evaluate", train)
+    fixed = run(tmp_path, methods=["oracle"], algorithms=["bc", "td3bc"], steps=10,
+                eval_every=0)
+    assert fixed[0].cached and fixed[1].ok and not fixed[1].cached
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"algorithms": ["ppo"]}, "unknown algorithm 'ppo'"),
+    ({"methods": ["no-such-method"]}, "no-such-method"),
+    ({"budget": "huge"}, "unknown budget 'huge'"),
+    ({"steps": 0}, "steps must be >= 1"),
+])
+def test_bad_input_is_refused_before_any_work(tmp_path, counted, kwargs, message):
+    with pytest.raises(MbbenchError, match=message):
+        run(tmp_path, **kwargs)
+    assert not counted and not (tmp_path / "r.jsonl").exists()
+
+
+def test_a_dataset_of_another_environment_is_refused():
+    from mbbench import catalog
+
+    data = catalog.load_dataset("toy-tiered")
+    assert downstream.dataset_task(data).name == "toy"
+    with pytest.raises(MbbenchError, match="made in 'AdroitHandDoor-v1'.*regenerate"):
+        downstream.dataset_task(data.with_metadata(task="door", env_id="AdroitHandDoor-v1"))
+    with pytest.raises(MbbenchError, match="names no task"):
+        downstream.dataset_task(data.with_metadata(task=None))
+
+
+@pytest.mark.slow
+def test_bc_on_the_best_cluster_beats_bc_on_the_mix(tmp_path):
+    """The paper's effect through the whole command: on the tiered toy, Uni* (and Oracle Uni*)
+    beat Multi clearly, and Uni-offline finds the expert cluster without online evaluation."""
+    (row,) = run(tmp_path, methods=["oracle"], steps=1500, eval_every=500, eval_episodes=16)
+    result = row.downstream
+    assert result["uni_star"]["score"] > result["multi"]["score"] + 0.2, result
+    assert result["uni_offline"]["return_mean"] > result["multi"]["return_mean"] + 8.0
+    assert np.isclose(result["oracle_uni_star"]["score"], result["uni_star"]["score"])
