@@ -3,7 +3,8 @@
 Tables: one ARI table per variant (datasets as rows, methods as columns, mean ± std over seeds,
 domain and overall averages as in the paper's Table 1), the estimated number of clusters, the
 runtime and peak memory, failures with their reasons, and the paper's published numbers beside
-ours.
+ours. Downstream rows (policies learned from the clusters) get their own section, built by
+:mod:`mbbench.downstream_board`.
 """
 
 from __future__ import annotations
@@ -18,6 +19,13 @@ import numpy as np
 from mbbench.atomic import atomic_path, write_text_atomic
 from mbbench.benchmark.results import ResultStore, latest_rows
 from mbbench.benchmark.rows import ResultRow
+from mbbench.downstream_board import (
+    CURVES_FIGURE,
+    SCATTER_FIGURE,
+    downstream_section,
+    render_curves,
+    render_score_vs_ari,
+)
 from mbbench.errors import MbbenchError
 from mbbench.generate.manifest import current_entries, read_manifest
 from mbbench.methods.registry import available_methods
@@ -275,8 +283,10 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
     ``manifest``, rows measured on an older version of a dataset are listed as stale and kept
     out of every table and average, and the page opens with each dataset's tier status."""
     rows, stale = split_stale(rows, manifest or {})
+    downstream = [r for r in rows if r.kind == "downstream"]
+    rows = [r for r in rows if r.kind == "clustering"]
     if not rows:
-        raise MbbenchError("no result rows to build a leaderboard from")
+        raise MbbenchError("no clustering result rows to build a leaderboard from")
     grid = _Grid(rows)
     seeds = sorted({r.seed for r in rows})
     lines = [
@@ -316,6 +326,12 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
               "Our datasets are regenerated with other policies (see `mbbench/tasks.py`), so "
               "the numbers compare methods, not datasets.", ""]
     lines += _paper_table(grid) + [""]
+    section = downstream_section(downstream)
+    if section:
+        lines += section
+        if figure:
+            lines += [f"![Score against gradient steps]({CURVES_FIGURE})", "",
+                      f"![Uni* score against ARI]({SCATTER_FIGURE})", ""]
     if stale:
         lines += ["## Stale rows", "",
                   f"{len(stale)} rows were measured on an older version of their dataset; they "
@@ -375,9 +391,13 @@ def publish(results: Sequence[str | Path], out_dir: str | Path, note: str | None
     rows = load_rows(results)
     out_dir = Path(out_dir)
     current, _ = split_stale(rows, entries)
-    has_ok = any(r.ok for r in current)
+    has_ok = any(r.ok and r.kind == "clustering" for r in current)
     if has_ok:
-        render_figure(current, out_dir / FIGURE_NAME)
+        render_figure([r for r in current if r.kind == "clustering"], out_dir / FIGURE_NAME)
+        downstream = [r for r in current if r.kind == "downstream" and r.ok]
+        if downstream:
+            render_curves(downstream, out_dir / CURVES_FIGURE)
+            render_score_vs_ari(downstream, current, out_dir / SCATTER_FIGURE)
     text = render_markdown(rows, FIGURE_NAME if has_ok else None,
                            sources=[Path(p).name for p in results], note=note,
                            manifest=entries)

@@ -132,6 +132,38 @@ def test_a_dataset_of_another_environment_is_refused():
         downstream.dataset_task(data.with_metadata(task=None))
 
 
+def test_the_board_gets_a_downstream_section_in_table_7s_layout(tmp_path):
+    from mbbench.benchmark.campaign import run_benchmark
+    from mbbench.leaderboard import publish
+
+    run_benchmark(["kmeans-taat"], ["toy"], results=tmp_path / "r.jsonl", progress=False)
+    rows = run(tmp_path, seeds=[0, 1])
+    page = publish([tmp_path / "r.jsonl"], tmp_path / "board").read_text()
+    section = page[page.index("## Downstream"):]
+    assert "### BC on the clusters of kmeans-taat" in section
+    assert "### BC on the clusters of oracle" in section
+    assert "| *paper, Table 7 average* | 0.627 | 0.902 |" in section
+    multi = np.array([r.downstream["multi"]["score"] for r in rows if r.method == "oracle"])
+    assert f"| toy | {multi.mean():.3f} ± {multi.std():.3f} |" in section
+    assert "## ARI: mixed" in page  # the clustering rows still make the ARI board
+    for figure in ("ari.png", "downstream-curves.png", "downstream-vs-ari.png"):
+        assert (tmp_path / "board" / figure).stat().st_size > 1000
+
+
+def test_the_command_prints_rows_and_refuses_bad_input_with_exit_2(tmp_path, capsys):
+    from mbbench.cli import main
+
+    results = str(tmp_path / "r.jsonl")
+    common = ["--dataset", "toy-tiered", "--results", results, "--quiet", "--steps", "20",
+              "--eval-every", "10", "--eval-episodes", "2"]
+    assert main(["downstream", "--method", "oracle", "--algos", "bc", *common]) == 0
+    out = capsys.readouterr().out
+    assert "oracle" in out and "Uni*" in out and "ok" in out
+    assert main(["downstream", "--method", "oracle", "--algos", "bc,ppo", *common]) == 2
+    assert "unknown algorithm 'ppo'" in capsys.readouterr().err
+    assert main(["downstream", "--method", "nope", "--algos", "bc", *common]) == 2
+
+
 @pytest.mark.slow
 def test_bc_on_the_best_cluster_beats_bc_on_the_mix(tmp_path):
     """The paper's effect through the whole command: on the tiered toy, Uni* (and Oracle Uni*)

@@ -1,0 +1,215 @@
+"""Downstream rows -> the leaderboard's downstream section and its two figures.
+
+Table 7's layout, one table per (algorithm, clustering method): tasks as rows; Multi, Uni*,
+Uni-offline and Oracle Uni* as columns (tier-scale scores, mean ± std over seeds), domain and
+overall averages, and the paper's Table 7 averages beside ours. The figures: score against
+gradient steps for Multi, Uni* and Oracle Uni* per task (the paper's Figure 3), and each
+method's Uni* score against its ARI across datasets.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from mbbench.atomic import atomic_path
+from mbbench.benchmark.downstream import HEADLINES, ORACLE
+from mbbench.benchmark.rows import ResultRow
+from mbbench.errors import MbbenchError
+from mbbench.tasks import TASKS
+
+CURVES_FIGURE = "downstream-curves.png"
+SCATTER_FIGURE = "downstream-vs-ari.png"
+HEADLINE_NAMES = {"multi": "Multi", "uni_star": "Uni*", "uni_offline": "Uni-offline",
+                  "oracle_uni_star": "Oracle Uni*"}
+ALGORITHM_NAMES = {"bc": "BC", "crr": "CRR", "td3bc": "TD3+BC", "iql": "IQL"}
+#: The paper's Table 7 averages over its eight tasks: (Uni*, Multi), normalised scores.
+PAPER_TABLE7 = {"bc": (0.902, 0.627), "crr": (0.801, 0.530), "td3bc": (0.799, 0.635),
+                "iql": (0.874, 0.669)}
+DOMAINS = ("locomotion", "hand", "toy")
+
+
+def _task_label(row: ResultRow) -> str:
+    label = str(row.task)
+    return label if row.variant in (None, "mixed") else f"{label} ({row.variant})"
+
+
+def _domain(task: str) -> str:
+    known = TASKS.get(task.split(" ")[0])
+    return known.domain if known is not None else "other"
+
+
+def _group(rows: Sequence[ResultRow]) -> dict[tuple[str, str], dict[str, list[ResultRow]]]:
+    """{(algorithm, method): {task label: its ok rows}}."""
+    groups: dict[tuple[str, str], dict[str, list[ResultRow]]] = defaultdict(
+        lambda: defaultdict(list))
+    for row in rows:
+        if row.ok:
+            groups[(row.training["algorithm"], row.method)][_task_label(row)].append(row)
+    return groups
+
+
+def _scores(rows: Sequence[ResultRow], headline: str) -> np.ndarray:
+    return np.array([r.downstream[headline]["score"] for r in rows], dtype=np.float64)
+
+
+def _cell(values: np.ndarray) -> str:
+    if values.size == 0:
+        return "-"
+    return f"{values.mean():.3f} ± {values.std():.3f}" if values.size > 1 else f"{values[0]:.3f}"
+
+
+def _order(key: tuple[str, str]) -> tuple:
+    algorithm, method = key
+    algorithms = list(ALGORITHM_NAMES)
+    return (algorithms.index(algorithm) if algorithm in algorithms else len(algorithms),
+            method == ORACLE, method)
+
+
+def downstream_section(rows: Sequence[ResultRow]) -> list[str]:
+    """Markdown lines of the downstream section (empty when there are no ok rows)."""
+    groups = _group(rows)
+    if not groups:
+        return []
+    headers = ["task", *(HEADLINE_NAMES[h] for h in HEADLINES), "seeds"]
+    lines = ["## Downstream: policies learned from the clusters", "",
+             "Normalised score on each dataset's tier scale (0 = the tier floor, 1 = the best "
+             "behaviour policy's evaluated return), mean ± std over seeds. Multi: the policy "
+             "learned from the whole dataset. Uni*: the best cluster's policy by online "
+             "evaluation (the paper's). Uni-offline: the cluster with the highest mean return "
+             "in the data, chosen without online evaluation. Oracle Uni*: the best policy over "
+             "the true behaviours.", ""]
+    for (algorithm, method), tasks in sorted(groups.items(), key=lambda kv: _order(kv[0])):
+        example = next(iter(tasks.values()))[0].training
+        lines += [f"### {ALGORITHM_NAMES.get(algorithm, algorithm)} on the clusters of "
+                  f"{method}", "",
+                  f"{example['steps']:,} gradient steps ({example['backend']} backend), "
+                  f"{example['eval_episodes']} evaluation episodes per policy.", ""]
+        body = []
+        names = sorted(tasks, key=lambda t: (DOMAINS.index(_domain(t))
+                                             if _domain(t) in DOMAINS else len(DOMAINS), t))
+        for task in names:
+            body.append([task, *(_cell(_scores(tasks[task], h)) for h in HEADLINES),
+                         str(len(tasks[task]))])
+        for domain in DOMAINS:
+            members = [t for t in names if _domain(t) == domain]
+            if members and len(members) < len(names):
+                body.append([f"*{domain} average*", *(_mean_cell(tasks, members, h)
+                                                      for h in HEADLINES), ""])
+        body.append(["**average**", *(_mean_cell(tasks, names, h) for h in HEADLINES), ""])
+        if algorithm in PAPER_TABLE7:
+            uni, multi = PAPER_TABLE7[algorithm]
+            body.append(["*paper, Table 7 average*", f"{multi:.3f}", f"{uni:.3f}", "-", "-", ""])
+        lines += _table(headers, body) + ["", _verdict(tasks, names), ""]
+    return lines
+
+
+def _mean_cell(tasks: dict[str, list[ResultRow]], names: Sequence[str], headline: str) -> str:
+    means = [_scores(tasks[t], headline).mean() for t in names]
+    return f"{np.mean(means):.3f}"
+
+
+def _verdict(tasks: dict[str, list[ResultRow]], names: Sequence[str]) -> str:
+    """One sentence: on how many tasks Uni* beats Multi, and by how much on average."""
+    gains = np.array([_scores(tasks[t], "uni_star").mean() - _scores(tasks[t], "multi").mean()
+                      for t in names])
+    return (f"Uni* beats Multi on {int((gains > 0).sum())} of {len(names)} task(s), by "
+            f"{gains.mean():+.3f} on average.")
+
+
+def _table(headers: Sequence[str], body: Sequence[Sequence[str]]) -> list[str]:
+    return ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)] + [
+        "| " + " | ".join(cells) + " |" for cells in body]
+
+
+def render_curves(rows: Sequence[ResultRow], path: str | Path) -> Path:
+    """Score against gradient steps of Multi, Uni* and Oracle Uni* (mean over seeds), one
+    panel per (algorithm, task), for the first clustering method of each algorithm."""
+    plt = _pyplot()
+    groups = _group(rows)
+    chosen = {}
+    for algorithm, method in sorted(groups, key=_order):
+        chosen.setdefault(algorithm, method)
+    if not chosen:
+        raise MbbenchError("no successful downstream rows to plot")
+    tasks = sorted({t for a, m in chosen.items() for t in groups[(a, m)]})
+    fig, axes = plt.subplots(len(chosen), len(tasks), squeeze=False,
+                             figsize=(2.8 * len(tasks) + 0.5, 2.4 * len(chosen) + 0.6))
+    for i, (algorithm, method) in enumerate(chosen.items()):
+        for j, task in enumerate(tasks):
+            ax = axes[i, j]
+            for headline in ("multi", "uni_star", "oracle_uni_star"):
+                curves = [r.downstream[headline]["curve"]
+                          for r in groups[(algorithm, method)].get(task, [])]
+                if not curves:
+                    continue
+                steps = [p["step"] for p in curves[0]]
+                mean = np.mean([[p["score"] for p in c] for c in curves], axis=0)
+                ax.plot(steps, mean, marker=".", label=HEADLINE_NAMES[headline],
+                        linestyle="--" if headline == "oracle_uni_star" else "-")
+            ax.set_title(f"{task}: {ALGORITHM_NAMES.get(algorithm, algorithm)} ({method})",
+                         fontsize=8)
+            ax.set_xlabel("gradient steps", fontsize=7)
+            ax.tick_params(labelsize=7)
+    axes[0, 0].set_ylabel("normalised score")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, ncol=3, loc="upper center")
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.4 / fig.get_figheight()))
+    return _save(fig, path, plt)
+
+
+def render_score_vs_ari(rows: Sequence[ResultRow], clustering: Sequence[ResultRow],
+                        path: str | Path) -> Path:
+    """Each clustering method's Uni* score against its ARI on the same dataset (means over
+    seeds), one panel per algorithm."""
+    plt = _pyplot()
+    ari: dict[tuple[str, str], list[float]] = defaultdict(list)
+    for row in clustering:
+        if row.ok and row.ari is not None:
+            ari[(row.method, str(row.dataset_sha256))].append(row.ari)
+    points: dict[str, dict[str, list[tuple[float, float]]]] = defaultdict(lambda: defaultdict(list))
+    per_dataset: dict[tuple, list[float]] = defaultdict(list)
+    for row in rows:
+        if row.ok and row.method != ORACLE and (row.method, str(row.dataset_sha256)) in ari:
+            per_dataset[(row.training["algorithm"], row.method, str(row.dataset_sha256))].append(
+                row.downstream["uni_star"]["score"])
+    for (algorithm, method, sha), scores in per_dataset.items():
+        points[algorithm][method].append((float(np.mean(ari[(method, sha)])),
+                                          float(np.mean(scores))))
+    if not points:  # e.g. only oracle rows: say so on the figure the page links to
+        fig, ax = plt.subplots(figsize=(4, 1.2))
+        ax.axis("off")
+        ax.text(0.5, 0.5, "no clustering method with both downstream and ARI rows",
+                ha="center", va="center", fontsize=8)
+        return _save(fig, path, plt)
+    fig, axes = plt.subplots(1, len(points), squeeze=False, figsize=(3.6 * len(points), 3.2))
+    for ax, (algorithm, methods) in zip(axes[0], sorted(points.items()), strict=True):
+        for method, xy in sorted(methods.items()):
+            x, y = zip(*xy, strict=True)
+            ax.scatter(x, y, label=method, s=18)
+        ax.set_xlabel("ARI (mean over seeds)", fontsize=8)
+        ax.set_title(ALGORITHM_NAMES.get(algorithm, algorithm), fontsize=9)
+    axes[0, 0].set_ylabel("Uni* score")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    return _save(fig, path, plt)
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: str | Path, plt) -> Path:
+    path = Path(path)
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return path
