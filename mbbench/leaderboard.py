@@ -31,8 +31,8 @@ from mbbench.generate.manifest import current_entries, read_manifest
 from mbbench.methods.registry import available_methods
 from mbbench.tasks import TASKS, VARIANTS
 
-METHOD_ORDER = ("kmeans-actions", "kmeans-transitions", "kmeans-taat", "dbscan-taat",
-                "gmm-bic-taat", "hdbscan-taat", "behaviour-aware")
+METHOD_ORDER = ("kmeans-actions", "kmeans-transitions", "kmeans-taat", "pg-kmeans",
+                "dbscan-taat", "gmm-bic-taat", "hdbscan-taat", "behaviour-aware")
 DOMAIN_ORDER = ("locomotion", "hand", "toy", "other")
 FIGURE_NAME = "ari.png"
 

@@ -30,6 +30,7 @@ BUILTIN_METHODS = {
     "dbscan-taat": "mbbench.baselines.dbscan:DBSCANTAAT",
     "gmm-bic-taat": "mbbench.baselines.model_selection:GMMBICTAAT",
     "hdbscan-taat": "mbbench.baselines.model_selection:HDBSCANTAAT",
+    "pg-kmeans": "mbbench.baselines.pg_kmeans:PGKMeans",
     "behaviour-aware": "mbbench.methods.behaviour_aware.method:BehaviourAware",
 }
 _REGISTRY: dict[str, type[ClusteringMethod]] = {}
