@@ -53,6 +53,32 @@ def test_dbscan_precomputed_graph_matches_plain_dbscan(toy):
         np.testing.assert_array_equal(plain, pre)
 
 
+def test_dbscan_skips_exactly_the_grid_points_that_give_one_cluster(toy, monkeypatch):
+    """Where every point is core and the eps-graph connected, DBSCAN itself returns one
+    cluster without noise; the shortcut returns the same, and the choice is unchanged."""
+    from sklearn.neighbors import NearestNeighbors
+
+    from mbbench.baselines import dbscan
+
+    features = taat(toy)
+    graph = NearestNeighbors(radius=3.0).fit(features).radius_neighbors_graph(
+        features, mode="distance", sort_results=True)
+    with_self, skipped = dbscan._with_diagonal(graph), 0
+    for eps in np.linspace(0.1, 3.0, 8):
+        neighbours, connected = dbscan._reach(with_self, eps)
+        for min_samples in (1, 5, 20, 200):
+            fitted = DBSCAN(eps=eps, min_samples=min_samples, metric="precomputed").fit(graph)
+            one_cluster = bool((fitted.labels_ == 0).all())
+            shortcut = connected and neighbours.min() >= min_samples
+            assert not shortcut or one_cluster, (eps, min_samples)
+            skipped += shortcut
+    assert skipped >= 4  # the large radii of the grid
+    method = DBSCANTAAT(eps_max=3.0, n_eps=8, min_samples_max=6)
+    fast = method.fit_predict(toy)
+    monkeypatch.setattr(dbscan, "_reach", lambda graph, eps: (np.zeros(1), False))
+    np.testing.assert_array_equal(method.fit_predict(toy), fast)
+
+
 def test_dbscan_oracle_is_at_least_as_good_as_internal_choice():
     data = make_toy_dataset(ToyConfig(n_behaviours=3, separation=1.5, episodes_per_behaviour=20))
     internal = evaluate("dbscan-taat", data)

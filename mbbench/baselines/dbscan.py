@@ -14,12 +14,20 @@ reaches it only through ``fit_predict``'s explicit ``ground_truth`` argument, wh
 passes because :attr:`uses_ground_truth` says so; the method never reads the dataset's labels.
 
 DBSCAN's noise points (label -1) are returned as one extra cluster.
-The neighbourhood graph is computed once at the largest eps and reused by all 400 fits.
+The neighbourhood graph is computed once at the largest eps and reused by all 400 fits. A grid
+point where every point is a core point (at least min_samples neighbours within eps, itself
+included, as DBSCAN counts) and the eps-graph is one connected component gives one cluster with
+no noise, exactly what DBSCAN would return; it is not fitted. On Humanoid, whose 6,769 TAATs are
+almost all within eps = 2 of each other, those fits were nearly all of the run's 20 minutes.
 """
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
+from scipy import sparse
+from scipy.sparse.csgraph import connected_components
 from sklearn.cluster import DBSCAN
 from sklearn.metrics import silhouette_score
 from sklearn.neighbors import NearestNeighbors
@@ -103,11 +111,15 @@ class DBSCANTAAT(ClusteringMethod):
         n = features.shape[0]
         sample = rng.choice(n, min(n, self.silhouette_samples), replace=False)
         best_score, best_labels, cache = -np.inf, np.zeros(n, dtype=np.int64), {}
+        with_self = _with_diagonal(graph)
         for eps in np.linspace(self.eps_min, self.eps_max, self.n_eps):
+            neighbours, connected = _reach(with_self, eps)
             for min_samples in range(1, self.min_samples_max + 1):
-                labels = DBSCAN(eps=eps, min_samples=min_samples, metric="precomputed").fit(
-                    graph
-                ).labels_
+                if connected and neighbours.min() >= min_samples:
+                    labels = np.zeros(n, dtype=np.intp)  # all core, one component
+                else:
+                    labels = DBSCAN(eps=eps, min_samples=min_samples,
+                                    metric="precomputed").fit(graph).labels_
                 key = labels.tobytes()
                 if key not in cache:
                     cache[key] = self._score(features, labels, sample, data, ground_truth)
@@ -125,3 +137,23 @@ class DBSCANTAAT(ClusteringMethod):
         if np.unique(labels[sub]).size < 2 or np.unique(labels[sub]).size >= sub.size:
             return -1.0 - (1.0 - coverage)  # no usable silhouette: prefer less noise
         return float(silhouette_score(features[sub], labels[sub])) * coverage
+
+
+def _with_diagonal(graph: sparse.csr_matrix) -> sparse.csr_matrix:
+    """The radius graph with every point its own neighbour, as DBSCAN makes it before fitting."""
+    graph = graph.copy()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sparse.SparseEfficiencyWarning)
+        graph.setdiag(graph.diagonal())
+    return graph.tocsr()
+
+
+def _reach(graph: sparse.csr_matrix, eps: float) -> tuple[np.ndarray, bool]:
+    """Each point's neighbours within ``eps`` (itself included) and whether the eps-graph is
+    one connected component."""
+    within = graph.data <= eps
+    neighbours = np.add.reduceat(within.astype(np.int64), graph.indptr[:-1])
+    sub = sparse.csr_matrix((graph.data[within], graph.indices[within],
+                             np.concatenate([[0], np.cumsum(neighbours)])), shape=graph.shape)
+    n_components, _ = connected_components(sub, directed=False)
+    return neighbours, n_components == 1
