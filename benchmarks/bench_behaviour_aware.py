@@ -5,8 +5,11 @@
 2. A full run on a 600k-transition, 6-behaviour toy dataset (target: <= 3 min, < 4 GB), with
    the shortcuts on (64 sampled steps per trajectory, warm-started classifiers) and off (every
    step scored, a fresh classifier every round); baseline: kmeans-taat in the same run.
+3. pg-kmeans (given K) on the same data, as a ratio to behaviour-aware's time in the same run
+   (target: <= 5 minutes per standard dataset).
 
 Run: python benchmarks/bench_behaviour_aware.py [--episodes-per-behaviour 1000] [--skip-off]
+     [--dataset ID]   (a local dataset instead of the toy, e.g. mbbench/humanoid/standard-mixed-v0)
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import time
 
 import numpy as np
 
+from mbbench import catalog
 from mbbench.benchmark.evaluate import evaluate
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.methods.behaviour_aware import seed_set as seed_module
@@ -38,29 +42,37 @@ def bench_mcs(n: int = 3000, dims: int = 20) -> None:
           f"(without the distance matrix: {chunked_s:.2f} s, ratio {matrix_s / chunked_s:.2f})")
 
 
-def bench_full(per_behaviour: int, skip_off: bool) -> None:
-    data = make_toy_dataset(ToyConfig(episodes_per_behaviour=per_behaviour))
-    print(f"dataset: {data.n_transitions:,} transitions, {data.n_episodes} episodes, "
-          f"6 behaviours")
+def bench_full(data, skip_off: bool) -> None:
+    print(f"dataset: {data.metadata.get('id', 'toy')}, {data.n_transitions:,} transitions, "
+          f"{data.n_episodes} episodes, {data.n_behaviours} behaviours")
     base = evaluate("kmeans-taat", data)
     print(f"  kmeans-taat (baseline)    ARI {base.ari:.3f}  {base.time_s:7.1f} s")
     settings = [("shortcuts on", {})]
     if not skip_off:
         settings.append(("shortcuts off", {"steps_per_trajectory": 0, "warm_start": False}))
+    reference = None
     for label, params in settings:
         row = evaluate("behaviour-aware", data, params=params)
+        reference = reference or row
         print(f"  behaviour-aware, {label:<13} ARI {row.ari:.3f}  K {row.k_estimated}  "
               f"{row.time_s:7.1f} s ({row.time_s / base.time_s:.0f}x kmeans-taat)  "
               f"peak +{row.peak_memory_mb:.0f} MB")
+    row = evaluate("pg-kmeans", data)
+    print(f"  pg-kmeans (given K)       ARI {row.ari:.3f}  {row.time_s:7.1f} s "
+          f"({row.time_s / reference.time_s:.2f}x behaviour-aware)  "
+          f"peak +{row.peak_memory_mb:.0f} MB")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--episodes-per-behaviour", type=int, default=1000)
     parser.add_argument("--skip-off", action="store_true", help="only the default settings")
+    parser.add_argument("--dataset", help="a local dataset id instead of the toy")
     args = parser.parse_args()
     bench_mcs()
-    bench_full(args.episodes_per_behaviour, args.skip_off)
+    data = (catalog.load_dataset(args.dataset) if args.dataset else
+            make_toy_dataset(ToyConfig(episodes_per_behaviour=args.episodes_per_behaviour)))
+    bench_full(data, args.skip_off)
 
 
 if __name__ == "__main__":
