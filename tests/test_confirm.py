@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from mbbench import tasks
+from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
 from mbbench.generate import confirm
 from mbbench.generate.confirm import confirm_returns
+from mbbench.generate.rollout import Rollouts
 from mbbench.generate.selection import Checkpoint, contenders, select_policies
 from mbbench.tasks import CONFIRM_SEED
 
@@ -111,8 +112,10 @@ def test_contenders_are_evaluated_as_behaviour_policies(monkeypatch, override_re
 
     def fake_evaluate_policy(task, recipe, weights, n_episodes, first_seed, sigma):
         seen.update(n=n_episodes, first_seed=first_seed, sigma=sigma)
-        return SimpleNamespace(data=SimpleNamespace(episode_returns=np.array([1.0, 3.0])),
-                               success_rate=0.5)
+        two_steps = Trajectories.from_arrays(
+            np.zeros((2, 1)), np.zeros((2, 1)), [1.0, 3.0], np.zeros((2, 1)), [True, True],
+            [False, False], [0, 1, 2])  # two one-step episodes returning 1 and 3
+        return Rollouts(two_steps, np.array([0, 1]), np.array([True, False]))
 
     monkeypatch.setattr(confirm, "evaluate_policy", fake_evaluate_policy)
     monkeypatch.setattr(confirm, "check_policy_file", lambda weights, sha: None)

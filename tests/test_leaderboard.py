@@ -79,7 +79,7 @@ def test_cli_leaderboard_writes_markdown_and_figure(results, tmp_path, capsys):
 def test_leaderboard_errors(tmp_path):
     with pytest.raises(MbbenchError, match="no such results file"):
         load_rows([tmp_path / "missing.jsonl"])
-    with pytest.raises(MbbenchError, match="no result rows"):
+    with pytest.raises(MbbenchError, match="no clustering result rows"):
         render_markdown([])
 
 
