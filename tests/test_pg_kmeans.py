@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mbbench.baselines.pg_kmeans import _repair_empty
 from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.methods import make_method
+from mbbench.methods.cluster_policies import repair_empty
 from mbbench.metrics import adjusted_rand_index
 
 
@@ -58,5 +58,5 @@ def test_it_is_deterministic_and_needs_k():
 def test_an_empty_cluster_takes_the_worst_explained_trajectory():
     fit = np.array([[0.0, -9.0, -9.0], [-5.0, -1.0, -9.0], [-1.0, -9.0, -9.0],
                     [-2.0, -9.0, -9.0]])
-    labels = _repair_empty(np.array([0, 1, 0, 0]), fit, 3)
+    labels = repair_empty(np.array([0, 1, 0, 0]), fit, 3)
     assert labels.tolist() == [0, 1, 0, 2]  # trajectory 3 (own fit -2) was worst in cluster 0
