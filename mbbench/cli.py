@@ -158,6 +158,16 @@ def _cmd_downstream(args: argparse.Namespace) -> None:
     print(f"results: {args.results}")
 
 
+def _cmd_analyze(args: argparse.Namespace) -> None:
+    from mbbench.analyze.report import analyze_paper
+
+    target = analyze_paper(catalog.resolve_many(args.dataset), args.out,
+                           _results_files(args.results) if args.results is not None else [],
+                           per_behaviour=args.actions_per_behaviour,
+                           pair_actions=args.pair_actions, runs=args.runs, z=args.z)
+    print(f"wrote {target}")
+
+
 def _cmd_rescore(args: argparse.Namespace) -> None:
     from mbbench.benchmark.rescore import format_rescore, rescore
 
@@ -293,6 +303,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="clusters under this share of the transitions are skipped")
     p.add_argument("--parallel", default="loky", choices=["loky", "ray"],
                    help="how --workers fan out; ray needs the ray extra")
+
+    p = add("analyze", _cmd_analyze,
+            "the paper's analyses (Table 2, Observation 1, WLLN, MCS success, t-SNE) as "
+            "figures and CSVs")
+    p.add_argument("which", choices=["paper"], help="which analyses (paper)")
+    p.add_argument("--dataset", required=True, help="dataset id(s), comma-separated, or 'all'")
+    p.add_argument("--out", default="leaderboard/analyses", help="folder for CSVs and figures")
+    p.add_argument("--results", nargs="*",
+                   help="results files whose stored labels colour the t-SNE panels "
+                        "(no value: leaderboard/results/*)")
+    p.add_argument("--actions-per-behaviour", type=int, default=5000,
+                   help="sampled actions per behaviour for Table 2 (paper: 5,000)")
+    p.add_argument("--pair-actions", type=int, default=2000,
+                   help="sampled actions per behaviour for Observation 1's distances")
+    p.add_argument("--runs", type=int, default=100, help="MCS searches per g")
+    p.add_argument("--z", type=int, default=20_000, help="subsets per MCS search")
 
     p = add("rescore", _cmd_rescore,
             "recompute every row's scores from its stored labels (no clustering)")

@@ -33,19 +33,30 @@ def _subset_costs(subsets: np.ndarray, features: np.ndarray, flat: np.ndarray | 
     return cost
 
 
+def distance_matrix(features: np.ndarray) -> np.ndarray | None:
+    """The flattened float32 pairwise distances the search scores subsets with, or None above
+    ``MATRIX_LIMIT`` trajectories (then distances are computed per chunk)."""
+    features = np.asarray(features, dtype=np.float32)
+    if features.shape[0] > MATRIX_LIMIT:
+        return None
+    return cdist(features, features).astype(np.float32).ravel()
+
+
 def monte_carlo_search(
-    features: np.ndarray, rng: np.random.Generator, z: int = 1_000_000, g: int = 6
+    features: np.ndarray, rng: np.random.Generator, z: int = 1_000_000, g: int = 6,
+    distances: np.ndarray | None = None,
 ) -> np.ndarray:
     """Indices of the most compact of ``z`` random ``g``-subsets (least mean pairwise distance).
 
     Subsets are drawn with replacement across draws and scored in chunks; a draw that repeats
     a trajectory is discarded (scored inf), which for g << n wastes a fraction ~g^2 / 2n.
+    ``distances`` (from :func:`distance_matrix`) saves recomputing them over many searches.
     """
     n = features.shape[0]
     if n <= g:
         return np.arange(n)
     features = np.asarray(features, dtype=np.float32)
-    flat = cdist(features, features).astype(np.float32).ravel() if n <= MATRIX_LIMIT else None
+    flat = distance_matrix(features) if distances is None else distances
     index_type = np.int32 if n * n < 2**31 else np.int64
     best_cost, best = np.inf, None
     for start in range(0, z, CHUNK):

@@ -1,0 +1,197 @@
+"""``mbbench analyze paper``: the analyses of :mod:`.paper` on many datasets, written as CSVs,
+figures and a README with our Table 2 beside the paper's.
+
+Layout of ``out`` (default ``leaderboard/analyses``): ``separation.csv`` (Table 2),
+``observation1.csv`` + ``observation1.png`` (the ratio curves) + ``observation1-<task>.png``
+(the 5% matrices), ``wlln.csv`` + ``wlln.png``, ``mcs.csv`` + ``mcs.png``, ``tsne-<task>.png``
+(TAAT embedding by true label and by each method's stored labels, seed 0), ``README.md``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from mbbench import catalog
+from mbbench.analyze import paper
+from mbbench.atomic import atomic_path, write_text_atomic
+from mbbench.benchmark.labels import LabelStore
+from mbbench.benchmark.results import ResultStore
+from mbbench.data import Trajectories
+from mbbench.features import taat
+
+#: The paper's Table 2: task -> (silhouette, Calinski-Harabasz, Davies-Bouldin), each
+#: (TAAT, single actions).
+PAPER_TABLE2 = {
+    "ant": ((0.641, -0.011), (1802.917, 103.899), (0.602, 4.899)),
+    "halfcheetah": ((0.733, -0.008), (8061.308, 59.783), (0.538, 14.586)),
+    "hopper": ((0.730, -0.066), (51265.402, 136.884), (0.340, 9.651)),
+    "walker2d": ((0.657, -0.021), (10002.706, 133.100), (0.567, 7.539)),
+    "humanoid": ((0.656, 0.102), (8423.113, 301.105), (0.542, 3.441)),
+    "hammer": ((0.130, 0.037), (1188.860, 139.607), (2.461, 4.100)),
+    "door": ((0.399, 0.136), (4932.518, 333.985), (1.410, 3.281)),
+    "pen": ((0.122, 0.049), (2371.950, 172.644), (2.641, 3.946)),
+}
+SCORES = ("silhouette", "calinski_harabasz", "davies_bouldin")
+
+
+def analyze_paper(datasets: Sequence[str], out: str | Path, results: Sequence[str | Path] = (),
+                  per_behaviour: int = 5000, pair_actions: int = 2000, runs: int = 100,
+                  z: int = 20_000, report: Callable[[str], None] = print) -> Path:
+    """Run every analysis on every dataset; write the CSVs, figures and README to ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    tables: dict[str, list[pd.DataFrame]] = {k: [] for k in ("separation", "observation1",
+                                                              "wlln", "mcs")}
+    for dataset in datasets:
+        data = catalog.load_dataset(dataset)
+        name = _name(data)
+        report(f"{name}: separation, Observation 1, WLLN, MCS success, t-SNE")
+        tables["separation"].append(paper.separation(data, per_behaviour).assign(task=name))
+        curve, matrix = paper.observation_1(data, pair_actions)
+        tables["observation1"].append(curve.assign(task=name))
+        _matrix_figure(matrix, out / f"observation1-{name}.png", name)
+        tables["wlln"].append(paper.wlln(data).assign(task=name))
+        tables["mcs"].append(paper.mcs_success(data, runs=runs, z=z).assign(task=name))
+        _tsne_figure(data, _stored_labels(data, results), out / f"tsne-{name}.png", name)
+    frames = {k: pd.concat(v, ignore_index=True) for k, v in tables.items()}
+    for key, frame in frames.items():
+        write_text_atomic(out / f"{key}.csv", frame.to_csv(index=False))
+    _curves_figure(frames["observation1"], "percentile", "ratio",
+                   "percentile of smallest distances kept (%)", "delta_same / delta_diff",
+                   out / "observation1.png")
+    _curves_figure(frames["wlln"], "window", "mean_distance", "window length L (steps)",
+                   "mean distance to the behaviour's mean action", out / "wlln.png", log_x=True)
+    _curves_figure(frames["mcs"], "g", "success_rate", "g (trajectories per subset)",
+                   "share of searches finding one behaviour", out / "mcs.png")
+    target = out / "README.md"
+    write_text_atomic(target, _readme(frames, per_behaviour, pair_actions, runs, z))
+    return target
+
+
+def _name(data: Trajectories) -> str:
+    meta = data.metadata
+    variant = meta.get("variant")
+    task = str(meta.get("task") or meta.get("id", "dataset"))
+    return task if variant in (None, "mixed") else f"{task}-{variant}"
+
+
+def _stored_labels(data: Trajectories, results: Sequence[str | Path]
+                   ) -> dict[str, np.ndarray]:
+    """Each method's seed-0 episode labels on this dataset, from the results stores."""
+    found: dict[str, np.ndarray] = {}
+    for path in results:
+        store = LabelStore(path)
+        for row in ResultStore(path).read():
+            if (row.kind == "clustering" and row.ok and row.seed == 0
+                    and row.dataset_sha256 == data.sha256() and store.has(row)
+                    and row.label_level == "episode"):
+                found[row.method] = store.load(row)
+    return found
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path, plt) -> None:
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def _curves_figure(frame: pd.DataFrame, x: str, y: str, xlabel: str, ylabel: str,
+                   path: Path, log_x: bool = False) -> None:
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    for task, part in frame.groupby("task", sort=True):
+        ax.plot(part[x], part[y], marker=".", label=task)
+    if log_x:
+        ax.set_xscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    _save(fig, path, plt)
+
+
+def _matrix_figure(matrix: pd.DataFrame, path: Path, name: str) -> None:
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(4, 3.5))
+    image = ax.imshow(matrix.to_numpy(), cmap="viridis")
+    for (i, j), value in np.ndenumerate(matrix.to_numpy()):
+        ax.text(j, i, f"{value:.2f}", ha="center", va="center", fontsize=6, color="w")
+    ax.set_xticks(range(len(matrix)), matrix.columns)
+    ax.set_yticks(range(len(matrix)), matrix.index)
+    ax.set_title(f"{name}: mean of the lowest 5% of action distances", fontsize=8)
+    fig.colorbar(image, ax=ax)
+    fig.tight_layout()
+    _save(fig, path, plt)
+
+
+def _tsne_figure(data: Trajectories, labelled: dict[str, np.ndarray], path: Path,
+                 name: str) -> None:
+    from sklearn.manifold import TSNE
+
+    plt = _pyplot()
+    points = TSNE(2, random_state=0, init="pca").fit_transform(taat(data))
+    panels = {"true label": data.labels, **labelled}
+    fig, axes = plt.subplots(1, len(panels), squeeze=False, figsize=(3 * len(panels), 3))
+    for ax, (title, labels) in zip(axes[0], panels.items(), strict=True):
+        ax.scatter(points[:, 0], points[:, 1], c=labels, s=3, cmap="tab10")
+        ax.set_title(title, fontsize=8)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.suptitle(f"{name}: t-SNE of the TAATs", fontsize=9)
+    fig.tight_layout()
+    _save(fig, path, plt)
+
+
+def _readme(frames: dict[str, pd.DataFrame], per_behaviour: int, pair_actions: int,
+            runs: int, z: int) -> str:
+    separation = frames["separation"]
+    lines = ["# The paper's analyses on our datasets", "",
+             "Made by `mbbench analyze paper` (see `mbbench/analyze/paper.py` for the "
+             "definitions). The tables behind every figure are the CSVs beside this page.", "",
+             "## Table 2: clustering trend of single actions and of TAAT", "",
+             f"True labels scored on {per_behaviour:,} sampled actions per behaviour and on "
+             "every trajectory's TAAT. Each cell: ours (paper's, where the task is in the "
+             "paper). Higher silhouette and Calinski-Harabasz, lower Davies-Bouldin: clearer "
+             "clusters.", "",
+             "| task | silhouette TAAT | silhouette action | CH TAAT | CH action | DB TAAT | "
+             "DB action |", "|---|---|---|---|---|---|---|"]
+    for task, part in separation.groupby("task", sort=True):
+        by_feature = part.set_index("feature")
+        published = PAPER_TABLE2.get(task)
+        cells = []
+        for index, score in enumerate(SCORES):
+            for column, feature in enumerate(("TAAT", "action")):
+                ours = by_feature.loc[feature, score]
+                theirs = f" ({published[index][column]:g})" if published else ""
+                cells.append(f"{ours:.3f}{theirs}" if score != "calinski_harabasz"
+                             else f"{ours:,.0f}{theirs}")
+        lines.append(f"| {task} | " + " | ".join(cells) + " |")
+    lines += ["", "## Observation 1", "",
+              f"Mean of the lowest p% of pairwise distances between {pair_actions:,} sampled "
+              "actions per behaviour, within a behaviour (delta_same) over between two "
+              "(delta_diff): below 1 at small p means each behaviour has its own dense region "
+              "of the action space.", "", "![Observation 1](observation1.png)", "",
+              "## TAAT and trajectory length (WLLN)", "",
+              "Mean distance of the mean action of L consecutive steps to its behaviour's mean "
+              "action.", "", "![WLLN](wlln.png)", "",
+              "## Monte-Carlo search success against g", "",
+              f"Share of {runs} searches (z = {z:,} subsets each; the method itself uses 10^6) "
+              "whose most compact g-subset of TAATs holds one behaviour only.", "",
+              "![MCS success](mcs.png)", "",
+              "## TAAT embeddings", "",
+              "`tsne-<task>.png`: a t-SNE of every trajectory's TAAT coloured by the true label "
+              "and by each method's labels (seed 0, from the results stores).", ""]
+    return "\n".join(lines)
