@@ -159,9 +159,21 @@ def _cmd_downstream(args: argparse.Namespace) -> None:
 
 
 def _cmd_analyze(args: argparse.Namespace) -> None:
+    datasets = catalog.resolve_many(args.dataset)
+    if args.which == "uni-vs-multi":
+        from mbbench.analyze.uni_vs_multi import uni_vs_multi
+
+        algos = [a.strip() for a in args.algos.split(",") if a.strip()]
+        frame = uni_vs_multi(datasets, algos, args.out, list(range(args.seeds)), args.budget,
+                             args.workers)
+        final = frame[frame["step"] == frame["step"].max()]
+        print(final.groupby(["task", "algorithm", "tier", "behaviour"])["score"].mean()
+              .round(3).to_string())
+        print(f"wrote {Path(args.out) / 'uni-vs-multi.csv'}")
+        return
     from mbbench.analyze.report import analyze_paper
 
-    target = analyze_paper(catalog.resolve_many(args.dataset), args.out,
+    target = analyze_paper(datasets, args.out,
                            _results_files(args.results) if args.results is not None else [],
                            per_behaviour=args.actions_per_behaviour,
                            pair_actions=args.pair_actions, runs=args.runs, z=args.z)
@@ -305,9 +317,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="how --workers fan out; ray needs the ray extra")
 
     p = add("analyze", _cmd_analyze,
-            "the paper's analyses (Table 2, Observation 1, WLLN, MCS success, t-SNE) as "
-            "figures and CSVs")
-    p.add_argument("which", choices=["paper"], help="which analyses (paper)")
+            "the paper's analyses as figures and CSVs: 'paper' (Table 2, Observation 1, WLLN, "
+            "MCS success, t-SNE) or 'uni-vs-multi' (appendix A's learning curves)")
+    p.add_argument("which", choices=["paper", "uni-vs-multi"], help="which analyses")
     p.add_argument("--dataset", required=True, help="dataset id(s), comma-separated, or 'all'")
     p.add_argument("--out", default="leaderboard/analyses", help="folder for CSVs and figures")
     p.add_argument("--results", nargs="*",
@@ -319,6 +331,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="sampled actions per behaviour for Observation 1's distances")
     p.add_argument("--runs", type=int, default=100, help="MCS searches per g")
     p.add_argument("--z", type=int, default=20_000, help="subsets per MCS search")
+    p.add_argument("--algos", default="bc,iql", help="uni-vs-multi: algorithms")
+    p.add_argument("--seeds", type=int, default=1, help="uni-vs-multi: training seeds")
+    p.add_argument("--budget", default="standard", help="uni-vs-multi: smoke, standard, paper")
+    p.add_argument("--workers", type=int, default=1, help="uni-vs-multi: parallel policies")
 
     p = add("rescore", _cmd_rescore,
             "recompute every row's scores from its stored labels (no clustering)")

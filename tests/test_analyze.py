@@ -57,3 +57,30 @@ def test_the_command_writes_every_table_and_figure(tmp_path):
                  "tsne-toy.png"):
         assert (out / name).stat().st_size > 0, name
     assert "| toy | " in (out / "README.md").read_text()
+
+
+def test_uni_vs_multi_trains_each_behaviour_and_their_union_once(tmp_path, monkeypatch):
+    from mbbench.analyze import uni_vs_multi as module
+    from mbbench.benchmark import downstream
+
+    calls = []
+    train = downstream.train_and_evaluate
+
+    def counting(task, data, rows, spec, seed, report=None):
+        calls.append(rows.size)
+        return train(task, data, rows, spec, seed)
+
+    monkeypatch.setattr(downstream, "train_and_evaluate", counting)
+    monkeypatch.setitem(downstream.BUDGETS, "tiny", {"steps": 20, "eval_every": 10,
+                                                     "eval_episodes": 2, "curve_episodes": 2})
+    frame = module.uni_vs_multi(["toy-tiered"], ["bc"], tmp_path, budget="tiny",
+                                report=lambda line: None)
+    assert len(calls) == 9  # 3 tiers x (2 behaviours + their union)
+    assert sorted(set(frame["tier"])) == ["expert", "intermediate", "weak"]
+    assert len(frame) == 9 * 2 and set(frame["step"]) == {10, 20}
+    multi = frame[frame["set"] == "multi"]
+    assert (multi["behaviour"] == "multi").all() and len(multi) == 3 * 2
+    module.uni_vs_multi(["toy-tiered"], ["bc"], tmp_path, budget="tiny",
+                        report=lambda line: None)
+    assert len(calls) == 9  # the rerun trained nothing
+    assert (tmp_path / "uni-vs-multi-toy.png").stat().st_size > 1000
