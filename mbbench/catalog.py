@@ -12,6 +12,7 @@ from __future__ import annotations
 from mbbench import storage
 from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
+from mbbench.generate.derive import derive, parse_point, point_id
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.tasks import VARIANTS
 
@@ -36,7 +37,13 @@ def builtin_ids() -> list[str]:
 
 
 def load_dataset(name: str, verify: bool = False) -> Trajectories:
-    """Load a local Minari dataset by id, or build a built-in toy dataset."""
+    """Load a local Minari dataset by id, or build a built-in toy dataset, or derive a sweep
+    point ``<id>@<sweep>=<value>`` from one (:mod:`mbbench.generate.derive`)."""
+    point = parse_point(name)
+    if point is not None:
+        base, sweep, value = point
+        return derive(load_dataset(base, verify), sweep, value).with_metadata(
+            id=point_id(canonical_id(base), sweep, value))
     dataset_id = canonical_id(name)
     if storage.exists(dataset_id):
         return storage.load_dataset(dataset_id, verify=verify)

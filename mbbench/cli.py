@@ -160,6 +160,22 @@ def _cmd_downstream(args: argparse.Namespace) -> None:
 
 def _cmd_analyze(args: argparse.Namespace) -> None:
     datasets = catalog.resolve_many(args.dataset)
+    if args.which == "robustness":
+        from mbbench.analyze.robustness import robustness, scaling_exponents
+        from mbbench.generate.derive import SWEEPS
+
+        if not args.method:
+            raise MbbenchError("analyze robustness needs --method M[,M2]")
+        sweeps = list(SWEEPS) if args.sweeps == "all" else args.sweeps.split(",")
+        results = args.results[0] if args.results else str(Path(args.out) / "robustness.jsonl")
+        for dataset in datasets:
+            table = robustness(dataset, args.method.split(","), list(range(args.seeds)),
+                               sweeps, results, args.out, args.workers)
+            print(table.round(3).to_string(index=False))
+            for method, b in scaling_exponents(table).items():
+                print(f"{method}: time ~ transitions^{b:.2f}")
+        print(f"rows: {results}; tables and figures: {args.out}")
+        return
     if args.which == "uni-vs-multi":
         from mbbench.analyze.uni_vs_multi import uni_vs_multi
 
@@ -318,23 +334,29 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("analyze", _cmd_analyze,
             "the paper's analyses as figures and CSVs: 'paper' (Table 2, Observation 1, WLLN, "
-            "MCS success, t-SNE) or 'uni-vs-multi' (appendix A's learning curves)")
-    p.add_argument("which", choices=["paper", "uni-vs-multi"], help="which analyses")
+            "MCS success, t-SNE), 'robustness' (ARI and K as the data gets harder) or "
+            "'uni-vs-multi' (appendix A's learning curves)")
+    p.add_argument("which", choices=["paper", "robustness", "uni-vs-multi"],
+                   help="which analyses")
     p.add_argument("--dataset", required=True, help="dataset id(s), comma-separated, or 'all'")
     p.add_argument("--out", default="leaderboard/analyses", help="folder for CSVs and figures")
     p.add_argument("--results", nargs="*",
-                   help="results files whose stored labels colour the t-SNE panels "
-                        "(no value: leaderboard/results/*)")
+                   help="paper: results files whose stored labels colour the t-SNE panels "
+                        "(no value: leaderboard/results/*); robustness: the store for its rows "
+                        "(default OUT/robustness.jsonl)")
     p.add_argument("--actions-per-behaviour", type=int, default=5000,
                    help="sampled actions per behaviour for Table 2 (paper: 5,000)")
     p.add_argument("--pair-actions", type=int, default=2000,
                    help="sampled actions per behaviour for Observation 1's distances")
     p.add_argument("--runs", type=int, default=100, help="MCS searches per g")
     p.add_argument("--z", type=int, default=20_000, help="subsets per MCS search")
+    p.add_argument("--method", help="robustness: method name(s), comma-separated")
+    p.add_argument("--sweeps", default="all",
+                   help="robustness: imbalance, noise, size, length, behaviours, transitions")
     p.add_argument("--algos", default="bc,iql", help="uni-vs-multi: algorithms")
-    p.add_argument("--seeds", type=int, default=1, help="uni-vs-multi: training seeds")
+    p.add_argument("--seeds", type=int, default=1, help="robustness, uni-vs-multi: seeds")
     p.add_argument("--budget", default="standard", help="uni-vs-multi: smoke, standard, paper")
-    p.add_argument("--workers", type=int, default=1, help="uni-vs-multi: parallel policies")
+    p.add_argument("--workers", type=int, default=1, help="robustness, uni-vs-multi: workers")
 
     p = add("rescore", _cmd_rescore,
             "recompute every row's scores from its stored labels (no clustering)")

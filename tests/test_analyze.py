@@ -84,3 +84,43 @@ def test_uni_vs_multi_trains_each_behaviour_and_their_union_once(tmp_path, monke
                         report=lambda line: None)
     assert len(calls) == 9  # the rerun trained nothing
     assert (tmp_path / "uni-vs-multi-toy.png").stat().st_size > 1000
+
+
+def test_sweep_points_are_datasets_derived_from_the_episodes(toy):
+    from mbbench import catalog
+    from mbbench.generate.derive import parse_point
+
+    rare = catalog.load_dataset("toy@imbalance=10")
+    counts = np.bincount(rare.labels)
+    assert counts[:4].tolist() == [40] * 4 and counts[4:].tolist() == [4, 4]
+    assert rare.metadata["id"] == "mbbench/toy/default-mixed-v0@imbalance=10"
+    assert parse_point(rare.metadata["id"])[1:] == ("imbalance", 10.0)
+    windows = catalog.load_dataset("toy@length=25")
+    assert (windows.episode_lengths == 25).all() and windows.n_behaviours == 6
+    assert windows.truncations[windows.episode_starts[1:] - 1].all()
+    np.testing.assert_array_equal(catalog.load_dataset("toy@noise=0").actions, toy.actions)
+    assert catalog.load_dataset("toy@noise=0.3").sha256() == \
+        catalog.load_dataset("toy@noise=0.3").sha256()  # deterministic
+    assert catalog.load_dataset("toy@behaviours=3").n_behaviours == 3
+    assert (np.bincount(catalog.load_dataset("toy@size=5").labels) == 5).all()
+    with pytest.raises(Exception, match="unknown sweep 'colour'"):
+        catalog.load_dataset("toy@colour=3")
+
+
+def test_a_sweep_writes_one_row_per_point_and_resumes(tmp_path):
+    from mbbench.analyze.robustness import robustness
+    from mbbench.benchmark.results import ResultStore
+
+    results = tmp_path / "rows.jsonl"
+    table = robustness("toy", ["kmeans-taat"], [0], ["imbalance", "size"], results, tmp_path,
+                       progress=False)
+    rows = ResultStore(results).read()
+    # imbalance=1 and size=0, 100, 50 are all of the toy's 40 episodes per behaviour: one row
+    assert len(rows) == 6 + 6 - 3 and {r.dataset.split("@")[1] for r in rows} >= {
+        "imbalance=50", "size=5"}
+    assert len(table) == 12 and (table["seeds"] == 1).all()
+    again = robustness("toy", ["kmeans-taat"], [0], ["imbalance", "size"], results, tmp_path,
+                       progress=False)
+    assert len(ResultStore(results).read()) == 9  # every point served from the store
+    assert again["ari_mean"].tolist() == table["ari_mean"].tolist()
+    assert (tmp_path / "robustness-mbbench_toy_default-mixed-v0-imbalance.png").exists()

@@ -37,17 +37,25 @@ def make_imbalanced(
     shares_arr = np.asarray(shares, dtype=np.float64)
     scale = np.min(counts / shares_arr)
     keep_counts = np.floor(scale * shares_arr + 1e-9).astype(np.int64)
+    kept = keep_per_label(data, keep_counts, rng)
+    return kept.with_metadata(variant="imbalanced", imbalanced_shares=list(shares))
+
+
+def keep_per_label(data: Trajectories, keep_counts: np.ndarray, rng: np.random.Generator
+                   ) -> Trajectories:
+    """A random ``keep_counts[label]`` episodes of every label, in their original order
+    (``source_episodes`` in the metadata: their indices in ``data``)."""
+    labels = data.labels
+    counts = np.bincount(labels, minlength=len(keep_counts))
     # Rank episodes within their label in a random order; keep the first keep_counts[label].
     order = rng.permutation(data.n_episodes)
     ranked = order[np.argsort(labels[order], kind="stable")]
     first_of_label = np.concatenate([[0], np.cumsum(counts)[:-1]])
     rank = np.empty(data.n_episodes, dtype=np.int64)
     rank[ranked] = np.arange(data.n_episodes) - np.repeat(first_of_label, counts)
-    keep = rank < keep_counts[labels]
+    keep = rank < np.asarray(keep_counts)[labels]
     return data.select_episodes(keep).with_metadata(
-        variant="imbalanced", imbalanced_shares=list(shares),
-        source_episodes=np.flatnonzero(keep).tolist(),  # indices into the mixed dataset
-    )
+        source_episodes=np.flatnonzero(keep).tolist())
 
 
 def add_noise(

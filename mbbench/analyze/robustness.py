@@ -1,0 +1,122 @@
+"""``mbbench analyze robustness``: ARI and K of every given method as the data gets harder.
+
+Each sweep (:data:`mbbench.generate.derive.SWEEPS`) turns one dataset into a series of
+datasets derived from its own episodes (``<id>@<sweep>=<value>``); every point is evaluated by
+the ordinary campaign, so every point is an ordinary result row in ``--results`` (its dataset
+id holds the coordinates), stored labels and all, and an interrupted sweep resumes with the
+missing rows. The ``transitions`` sweep measures runtime and peak memory against dataset size,
+with the exponent of a power-law fit (time ~ transitions^b) per method.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from mbbench import catalog
+from mbbench.atomic import atomic_path, write_text_atomic
+from mbbench.benchmark.campaign import dataset_sha256, run_benchmark
+from mbbench.generate.derive import SWEEPS, check_sweep, parse_point, point_id
+
+
+def robustness(dataset: str, methods: Sequence[str], seeds: Sequence[int],
+               sweeps: Sequence[str], results: str | Path, out: str | Path,
+               workers: int = 1, progress: bool = True) -> pd.DataFrame:
+    """Evaluate every method on every sweep point; write ``robustness-<name>.csv`` and one
+    figure per sweep to ``out``; return the per-point table (mean / std over seeds)."""
+    for sweep in sweeps:
+        check_sweep(sweep)
+    base = catalog.canonical_id(dataset)
+    points = [point_id(base, sweep, value) for sweep in sweeps for value in SWEEPS[sweep]]
+    # points whose data coincide (size=100 on a dataset of 40 episodes per behaviour is all
+    # of it) are one measurement: run each distinct dataset once, report it at every point
+    shas = {p: dataset_sha256(p) for p in points}
+    distinct = list({sha: p for p, sha in reversed(shas.items())}.values())
+    rows = run_benchmark(methods, distinct, seeds, results=results, workers=workers,
+                         progress=progress)
+    measured = {(r.method, r.dataset_sha256, r.seed): r for r in rows}
+    records = []
+    for point in points:
+        _, sweep, value = parse_point(point)
+        size = catalog.load_dataset(point).n_transitions if sweep == "transitions" else None
+        for method in methods:
+            for seed in seeds:
+                row = measured[(method, shas[point], seed)]
+                records.append({"sweep": sweep, "value": value, "method": method,
+                                "seed": seed, "ok": row.ok, "ari": row.ari,
+                                "k_estimated": row.k_estimated, "k_true": row.k_true,
+                                "time_s": row.time_s, "peak_memory_mb": row.peak_memory_mb,
+                                "transitions": size})
+    frame = pd.DataFrame(records)
+    table = (frame[frame["ok"]].groupby(["sweep", "value", "method"], sort=False)
+             .agg(ari_mean=("ari", "mean"), ari_std=("ari", "std"),
+                  k_mean=("k_estimated", "mean"), k_true=("k_true", "first"),
+                  time_s=("time_s", "mean"), peak_memory_mb=("peak_memory_mb", "max"),
+                  transitions=("transitions", "first"), seeds=("seed", "count"))
+             .reset_index())
+    # transitions budgets past the dataset's size are the whole dataset again: one point
+    repeated = (table["sweep"] == "transitions") & table.duplicated(["sweep", "method",
+                                                                     "transitions"])
+    table = table[~repeated].reset_index(drop=True)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    name = base.replace("/", "_")
+    write_text_atomic(out / f"robustness-{name}.csv", table.to_csv(index=False))
+    for sweep, part in table.groupby("sweep", sort=False):
+        _figure(part, sweep, out / f"robustness-{name}-{sweep}.png", base)
+    return table
+
+
+def scaling_exponents(table: pd.DataFrame) -> dict[str, float]:
+    """Per method, b of time ~ transitions^b fitted on the ``transitions`` sweep (log-log)."""
+    part = table[(table["sweep"] == "transitions") & table["time_s"].notna()]
+    exponents = {}
+    for method, points in part.groupby("method"):
+        if len(points) >= 2:
+            slope, _ = np.polyfit(np.log(points["transitions"].astype(float)),
+                                  np.log(points["time_s"].clip(lower=1e-6)), 1)
+            exponents[str(method)] = float(slope)
+    return exponents
+
+
+def _figure(part: pd.DataFrame, sweep: str, path: Path, base: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+    runtime = sweep == "transitions"
+    exponents = scaling_exponents(part) if runtime else {}
+    for method, curve in part.groupby("method", sort=True):
+        x = curve["transitions"] if runtime else curve["value"]
+        label = f"{method} (b = {exponents[method]:.2f})" if method in exponents else method
+        if runtime:
+            axes[0].loglog(x, curve["time_s"], marker=".", label=label)
+            axes[1].loglog(x, curve["peak_memory_mb"].clip(lower=1), marker=".", label=method)
+        else:
+            axes[0].errorbar(x, curve["ari_mean"], yerr=curve["ari_std"].fillna(0),
+                             marker=".", capsize=2, label=method)
+            axes[1].plot(x, curve["k_mean"], marker=".", label=method)
+    if runtime:
+        axes[0].set_ylabel("time (s)")
+        axes[1].set_ylabel("peak extra memory (MB)")
+        for ax in axes:
+            ax.set_xlabel("transitions")
+    else:
+        axes[0].set_ylabel("ARI")
+        axes[1].set_ylabel("estimated K")
+        truth = part.drop_duplicates("value")
+        axes[1].plot(truth["value"], truth["k_true"], color="grey", linestyle=":",
+                     linewidth=1, label="true K")
+        for ax in axes:
+            ax.set_xlabel(sweep)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"{base}: {sweep} sweep", fontsize=9)
+    fig.tight_layout()
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
