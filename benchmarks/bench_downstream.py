@@ -15,14 +15,9 @@ import torch
 
 from mbbench.catalog import load_dataset
 from mbbench.downstream.batches import Transitions
-from mbbench.downstream.bc import train_bc
-from mbbench.downstream.crr import train_crr
 from mbbench.downstream.d3rlpy_backend import train_d3rlpy
-from mbbench.downstream.iql import train_iql
-from mbbench.downstream.td3bc import train_td3bc
+from mbbench.downstream.policy import TRAINERS
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
-
-TORCH = {"bc": train_bc, "crr": train_crr, "td3bc": train_td3bc, "iql": train_iql}
 
 
 def main() -> None:
@@ -40,7 +35,7 @@ def main() -> None:
     print(f"{'algorithm':<10} {'torch steps/s':>14} {'d3rlpy steps/s':>15} {'ratio':>6}")
     for name in args.algos.split(","):
         start = time.perf_counter()
-        TORCH[name](transitions, args.steps, seed=0)
+        TRAINERS[name][0](transitions, args.steps, seed=0)
         ours = args.steps / (time.perf_counter() - start)
         start = time.perf_counter()
         train_d3rlpy(name, data, None, args.steps, seed=0)
