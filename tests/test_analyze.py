@@ -66,9 +66,9 @@ def test_uni_vs_multi_trains_each_behaviour_and_their_union_once(tmp_path, monke
     calls = []
     train = downstream.train_and_evaluate
 
-    def counting(task, data, rows, spec, seed, report=None):
+    def counting(task, data, rows, spec, seed, report=None, resume_path=None):
         calls.append(rows.size)
-        return train(task, data, rows, spec, seed)
+        return train(task, data, rows, spec, seed, resume_path=resume_path)
 
     monkeypatch.setattr(downstream, "train_and_evaluate", counting)
     monkeypatch.setitem(downstream.BUDGETS, "tiny", {"steps": 20, "eval_every": 10,

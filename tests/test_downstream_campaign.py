@@ -20,9 +20,9 @@ def counted(monkeypatch):
     calls = []
     train = downstream.train_and_evaluate
 
-    def counting(task, data, rows, spec, seed, report=None):
+    def counting(task, data, rows, spec, seed, report=None, resume_path=None):
         calls.append((rows.size, spec.algorithm, seed))
-        return train(task, data, rows, spec, seed)
+        return train(task, data, rows, spec, seed, resume_path=resume_path)
 
     monkeypatch.setattr(downstream, "train_and_evaluate", counting)
     return calls
@@ -72,10 +72,10 @@ def test_a_rerun_serves_rows_and_policies_from_the_store(tmp_path, counted):
 def test_an_interrupted_run_resumes_with_the_missing_policies(tmp_path, counted, monkeypatch):
     train = downstream.train_and_evaluate
 
-    def interrupted_at_the_fourth(task, data, rows, spec, seed, report=None):
+    def interrupted_at_the_fourth(task, data, rows, spec, seed, report=None, resume_path=None):
         if len(counted) == 3:
             raise KeyboardInterrupt
-        return train(task, data, rows, spec, seed)
+        return train(task, data, rows, spec, seed, resume_path=resume_path)
 
     monkeypatch.setattr(downstream, "train_and_evaluate", interrupted_at_the_fourth)
     with pytest.raises(KeyboardInterrupt):
@@ -91,10 +91,10 @@ def test_an_interrupted_run_resumes_with_the_missing_policies(tmp_path, counted,
 def test_a_diverging_policy_gives_a_failed_row_and_the_rest_goes_on(tmp_path, monkeypatch):
     train = downstream.train_and_evaluate
 
-    def diverging_on_small_sets(task, data, rows, spec, seed, report=None):
+    def diverging_on_small_sets(task, data, rows, spec, seed, report=None, resume_path=None):
         if spec.algorithm == "td3bc" and rows.size < data.n_transitions:
             raise MbbenchError("TD3+BC diverged: loss nan at gradient step 7")
-        return train(task, data, rows, spec, seed)
+        return train(task, data, rows, spec, seed, resume_path=resume_path)
 
     monkeypatch.setattr(downstream, "train_and_evaluate", diverging_on_small_sets)
     rows = run(tmp_path, methods=["oracle"], algorithms=["bc", "td3bc"], steps=10,

@@ -53,3 +53,56 @@ def test_training_is_deterministic_and_fails_clearly_when_it_diverges(mix, name)
     with pytest.raises(MbbenchError, match=f"{name.replace('+', '[+]')} diverged: critic loss "
                                            "nan at gradient step 1"):
         train(poisoned, steps=3, seed=0, config=config(batch_size=8))
+
+
+@pytest.mark.parametrize("name", ["bc", "crr", "td3bc", "iql"])
+def test_an_interrupted_training_continues_from_its_last_checkpoint(mix, name, tmp_path):
+    """Killed after its checkpoint at step 20, a trainer restarted with the same state file
+    continues at step 21 and ends bit for bit where an uninterrupted run ends."""
+    from mbbench.downstream.policy import TRAINERS
+    from mbbench.downstream.training import Resume
+
+    trainer, config = TRAINERS[name]
+    whole = trainer(mix, 30, 3)
+
+    def killed_at_25(step, loss, actor):
+        if step == 25:
+            raise KeyboardInterrupt
+
+    state = tmp_path / "state.pt"
+    with pytest.raises(KeyboardInterrupt):
+        trainer(mix, 30, 3, config(), killed_at_25, Resume(state, at={10, 20}))
+    steps = []
+    resumed = trainer(mix, 30, 3, config(), lambda s, loss, actor: steps.append(s),
+                      Resume(state, at={10, 20}))
+    assert steps[0] == 21 and steps[-1] == 30
+    obs = mix.observations[:16].numpy()
+    np.testing.assert_array_equal(resumed.act(obs), whole.act(obs))
+
+
+def test_a_resumed_policy_keeps_the_curve_of_its_first_run(tmp_path, monkeypatch):
+    from mbbench import catalog
+    from mbbench.downstream import policy
+
+    data = catalog.load_dataset("toy-tiered")
+    spec = policy.TrainingSpec("bc", 30, eval_every=10, eval_episodes=2, curve_episodes=2)
+    rows = np.arange(data.n_transitions)
+    toy = get_task("toy")
+    whole = policy.train_and_evaluate(toy, data, rows, spec, 0)
+    state = tmp_path / "p.partial.pt"
+    evaluate = policy.evaluate_online
+    calls = []
+
+    def dies_at_the_third_evaluation(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return evaluate(*args, **kwargs)
+
+    monkeypatch.setattr(policy, "evaluate_online", dies_at_the_third_evaluation)
+    with pytest.raises(KeyboardInterrupt):
+        policy.train_and_evaluate(toy, data, rows, spec, 0, resume_path=state)
+    monkeypatch.setattr(policy, "evaluate_online", evaluate)
+    assert state.is_file()
+    resumed = policy.train_and_evaluate(toy, data, rows, spec, 0, resume_path=state)
+    assert resumed == whole and not state.exists()

@@ -6,7 +6,8 @@ method that recovers a behaviour exactly trains on the very rows the oracle does
 therefore identified by what decides it (the dataset's sha256, the sha256 of its training
 rows, the training spec and the seed), and its learning curve is written to
 ``<results>.policies/<key>.json`` atomically as soon as it is trained. An interrupted campaign
-resumes with the policies that are missing; failures are not kept, so a rerun retries them.
+resumes with the policies that are missing, each from its last checkpoint (``<key>.partial.pt``,
+the torch backend's trainer state); failures are not kept, so a rerun retries them.
 """
 
 from __future__ import annotations
@@ -51,3 +52,7 @@ class PolicyStore:
 
     def put(self, key: str, result: dict[str, Any]) -> None:
         write_json_atomic(self.path(key), result)
+
+    def partial(self, key: str) -> Path:
+        """Where an unfinished policy's trainer state waits for the next run."""
+        return self.root / f"{key}.partial.pt"

@@ -15,7 +15,7 @@ import torch
 
 from mbbench.downstream.batches import Transitions
 from mbbench.downstream.networks import DeterministicActor
-from mbbench.downstream.training import StepCallback, checked, seeded
+from mbbench.downstream.training import Resume, StepCallback, checked, seeded
 
 
 @dataclass(frozen=True)
@@ -26,14 +26,16 @@ class BCConfig:
 
 
 def train_bc(data: Transitions, steps: int, seed: int, config: BCConfig = BCConfig(),
-             on_step: StepCallback | None = None
+             on_step: StepCallback | None = None, resume: Resume | None = None
              ) -> DeterministicActor:
     """``steps`` gradient steps of behaviour cloning; ``on_step(step, loss, actor)`` after each
     (for checkpoints and learning curves). A NaN or infinite loss raises MbbenchError."""
     generator = seeded(seed)
     actor = DeterministicActor(data.observations.shape[1], data.actions.shape[1], config.hidden)
     optimiser = torch.optim.Adam(actor.parameters(), lr=config.learning_rate)
-    for step in range(1, steps + 1):
+    state = {"actor": actor, "optimiser": optimiser}
+    first = resume.restore(generator, state) if resume is not None else 0
+    for step in range(first + 1, steps + 1):
         batch = data.sample(config.batch_size, generator)
         loss = torch.mean((actor(batch.observations) - batch.actions) ** 2)
         optimiser.zero_grad(set_to_none=True)
@@ -42,4 +44,6 @@ def train_bc(data: Transitions, steps: int, seed: int, config: BCConfig = BCConf
         value = checked(loss, "BC", step)
         if on_step is not None:
             on_step(step, value, actor)
+        if resume is not None:
+            resume.save(step, generator, state)
     return actor

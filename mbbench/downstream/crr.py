@@ -25,7 +25,7 @@ import torch
 
 from mbbench.downstream.batches import Transitions
 from mbbench.downstream.networks import Critic, GaussianActor
-from mbbench.downstream.training import StepCallback, checked, seeded
+from mbbench.downstream.training import Resume, StepCallback, checked, seeded
 
 MIN_LOGSTD, MAX_LOGSTD = -20.0, 2.0  # d3rlpy NormalPolicy's default bounds
 
@@ -44,7 +44,7 @@ class CRRConfig:
 
 
 def train_crr(data: Transitions, steps: int, seed: int, config: CRRConfig = CRRConfig(),
-              on_step: StepCallback | None = None
+              on_step: StepCallback | None = None, resume: Resume | None = None
               ) -> GaussianActor:
     """``steps`` gradient steps of CRR; ``on_step(step, critic_loss, actor)`` after each."""
     generator = seeded(seed)
@@ -61,7 +61,11 @@ def train_crr(data: Transitions, steps: int, seed: int, config: CRRConfig = CRRC
         noise = torch.randn((n, *dist.loc.shape), generator=generator)
         return (dist.loc + dist.scale * noise).clamp(-1.0, 1.0)  # [n, B, A]
 
-    for step in range(1, steps + 1):
+    state = {"actor": actor, "critic": critic, "target_actor": target_actor,
+             "target_critic": target_critic, "actor_optim": actor_optim,
+             "critic_optim": critic_optim}
+    first = resume.restore(generator, state) if resume is not None else 0
+    for step in range(first + 1, steps + 1):
         batch = data.sample(config.batch_size, generator)
         with torch.no_grad():
             next_action = sample(target_actor, batch.next_observations, 1)[0]
@@ -89,4 +93,6 @@ def train_crr(data: Transitions, steps: int, seed: int, config: CRRConfig = CRRC
             target_actor.load_state_dict(actor.state_dict())
         if on_step is not None:
             on_step(step, loss_value, actor)
+        if resume is not None:
+            resume.save(step, generator, state)
     return actor

@@ -25,7 +25,7 @@ from torch import nn
 
 from mbbench.downstream.batches import Transitions
 from mbbench.downstream.networks import Critic, GaussianActor, mlp, soft_update
-from mbbench.downstream.training import StepCallback, checked, seeded
+from mbbench.downstream.training import Resume, StepCallback, checked, seeded
 
 MIN_LOGSTD, MAX_LOGSTD = -5.0, 2.0  # d3rlpy IQL's bounds of the actor's log std
 
@@ -45,7 +45,7 @@ class IQLConfig:
 
 
 def train_iql(data: Transitions, steps: int, seed: int, config: IQLConfig = IQLConfig(),
-              on_step: StepCallback | None = None
+              on_step: StepCallback | None = None, resume: Resume | None = None
               ) -> GaussianActor:
     """``steps`` gradient steps of IQL; ``on_step(step, critic_loss, actor)`` after each."""
     generator = seeded(seed)
@@ -59,7 +59,10 @@ def train_iql(data: Transitions, steps: int, seed: int, config: IQLConfig = IQLC
     actor_optim = torch.optim.Adam(actor.parameters(), lr=config.actor_learning_rate)
     critic_optim = torch.optim.Adam([*critics.parameters(), *value.parameters()],
                                     lr=config.critic_learning_rate)
-    for step in range(1, steps + 1):
+    state = {"actor": actor, "critics": critics, "target_critics": target_critics,
+             "value": value, "actor_optim": actor_optim, "critic_optim": critic_optim}
+    first = resume.restore(generator, state) if resume is not None else 0
+    for step in range(first + 1, steps + 1):
         batch = data.sample(config.batch_size, generator)
         with torch.no_grad():
             target = (batch.rewards + config.gamma * (1.0 - batch.terminals)
@@ -86,4 +89,6 @@ def train_iql(data: Transitions, steps: int, seed: int, config: IQLConfig = IQLC
         soft_update(target_critics, critics, config.tau)
         if on_step is not None:
             on_step(step, loss_value, actor)
+        if resume is not None:
+            resume.save(step, generator, state)
     return actor

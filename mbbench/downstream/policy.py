@@ -10,6 +10,7 @@ the other's. A diverging loss raises :class:`~mbbench.errors.MbbenchError` namin
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -24,6 +25,7 @@ from mbbench.downstream.crr import CRRConfig, train_crr
 from mbbench.downstream.iql import IQLConfig, train_iql
 from mbbench.downstream.online import evaluate_online
 from mbbench.downstream.td3bc import TD3BCConfig, train_td3bc
+from mbbench.downstream.training import Resume
 from mbbench.errors import MbbenchError
 from mbbench.tasks import Task
 
@@ -73,31 +75,39 @@ class TrainingSpec:
 
 
 def train_and_evaluate(task: Task, data: Trajectories, rows: np.ndarray, spec: TrainingSpec,
-                       seed: int, report: Callable[[str], None] | None = None
-                       ) -> list[dict[str, Any]]:
+                       seed: int, report: Callable[[str], None] | None = None,
+                       resume_path: str | os.PathLike | None = None) -> list[dict[str, Any]]:
     """Train ``spec.algorithm`` on ``rows`` of ``data`` with ``seed``; return the learning
     curve, one ``{"step", "return_mean", "return_std"[, "success_rate"]}`` per checkpoint (the
-    last is the final policy, on ``eval_episodes`` episodes)."""
+    last is the final policy, on ``eval_episodes`` episodes). With ``resume_path`` (torch
+    backend) the trainer's state is saved at every checkpoint and a rerun continues from the
+    last one; the file is removed when the policy is done."""
     torch.set_num_threads(1)
-    curve: list[dict[str, Any]] = []
+    record: dict[str, list[dict[str, Any]]] = {"curve": []}  # a resumed run restores it
 
     def evaluate(step: int, act: Act) -> None:
         episodes = spec.eval_episodes if step == spec.steps else spec.curve_episodes
-        curve.append({"step": step, **evaluate_online(task, act, episodes).summary()})
+        record["curve"].append({"step": step, **evaluate_online(task, act, episodes).summary()})
         if report is not None:
-            report(f"step {step}: return {curve[-1]['return_mean']:.1f}")
+            report(f"step {step}: return {record['curve'][-1]['return_mean']:.1f}")
 
     if spec.backend == "d3rlpy":
         from mbbench.downstream.d3rlpy_backend import train_d3rlpy
 
         train_d3rlpy(spec.algorithm, data, rows, spec.steps, seed, spec.checkpoints, evaluate)
-        return curve
+        return record["curve"]
     trainer, config = TRAINERS[spec.algorithm]
     checkpoints = set(spec.checkpoints)
+    resume = None
+    if resume_path is not None:
+        resume = Resume(resume_path, checkpoints - {spec.steps})
+        resume.extra = record
 
     def on_step(step: int, loss: float, actor) -> None:
         if step in checkpoints:
             evaluate(step, actor.act)
 
-    trainer(Transitions.of_rows(data, rows), spec.steps, seed, config(), on_step)
-    return curve
+    trainer(Transitions.of_rows(data, rows), spec.steps, seed, config(), on_step, resume)
+    if resume is not None:
+        resume.discard()
+    return record["curve"]

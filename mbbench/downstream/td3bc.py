@@ -23,7 +23,7 @@ from torch import nn
 
 from mbbench.downstream.batches import Transitions
 from mbbench.downstream.networks import Critic, DeterministicActor, soft_update
-from mbbench.downstream.training import StepCallback, checked, seeded
+from mbbench.downstream.training import Resume, StepCallback, checked, seeded
 
 
 @dataclass(frozen=True)
@@ -42,7 +42,7 @@ class TD3BCConfig:
 
 
 def train_td3bc(data: Transitions, steps: int, seed: int, config: TD3BCConfig = TD3BCConfig(),
-                on_step: StepCallback | None = None
+                on_step: StepCallback | None = None, resume: Resume | None = None
                 ) -> DeterministicActor:
     """``steps`` gradient steps of TD3+BC; ``on_step(step, critic_loss, actor)`` after each."""
     generator = seeded(seed)
@@ -53,7 +53,11 @@ def train_td3bc(data: Transitions, steps: int, seed: int, config: TD3BCConfig = 
     target_actor, target_critics = copy.deepcopy(actor), copy.deepcopy(critics)
     actor_optim = torch.optim.Adam(actor.parameters(), lr=config.actor_learning_rate)
     critic_optim = torch.optim.Adam(critics.parameters(), lr=config.critic_learning_rate)
-    for step in range(1, steps + 1):
+    state = {"actor": actor, "critics": critics, "target_actor": target_actor,
+             "target_critics": target_critics, "actor_optim": actor_optim,
+             "critic_optim": critic_optim}
+    first = resume.restore(generator, state) if resume is not None else 0
+    for step in range(first + 1, steps + 1):
         batch = data.sample(config.batch_size, generator)
         with torch.no_grad():
             noise = (torch.randn(batch.actions.shape, generator=generator)
@@ -81,4 +85,6 @@ def train_td3bc(data: Transitions, steps: int, seed: int, config: TD3BCConfig = 
             soft_update(target_actor, actor, config.tau)
         if on_step is not None:
             on_step(step, value, actor)
+        if resume is not None:
+            resume.save(step, generator, state)
     return actor

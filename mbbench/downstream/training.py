@@ -1,12 +1,17 @@
-"""What every training loop here shares: its seeding, and the stop on a diverging loss."""
+"""What every training loop here shares: its seeding, the stop on a diverging loss, and the
+state file that lets an interrupted policy continue from its last checkpoint."""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+import os
+from collections.abc import Callable, Collection
+from pathlib import Path
+from typing import Any
 
 import torch
 
+from mbbench.atomic import atomic_path
 from mbbench.downstream.networks import DeterministicActor
 from mbbench.errors import MbbenchError
 
@@ -27,3 +32,37 @@ def checked(loss: torch.Tensor, algorithm: str, step: int, what: str = "loss") -
     if not math.isfinite(value):
         raise MbbenchError(f"{algorithm} diverged: {what} {value} at gradient step {step}")
     return value
+
+
+class Resume:
+    """A trainer's state file: every network, optimiser and the minibatch generator, written
+    (atomically) after each of the steps ``at`` and read back by the next run, which continues
+    from there and ends exactly where an uninterrupted run would. ``extra`` travels with it
+    (the learning curve so far). Read with ``torch.load(weights_only=True)``: no pickle."""
+
+    def __init__(self, path: str | os.PathLike, at: Collection[int]):
+        self.path = Path(path)
+        self.at = set(at)
+        self.extra: dict[str, Any] = {}
+
+    def restore(self, generator: torch.Generator, objects: dict[str, Any]) -> int:
+        """Load the saved state into ``objects`` and ``generator``; the steps already done."""
+        if not self.path.is_file():
+            return 0
+        state = torch.load(self.path, weights_only=True)
+        for name, obj in objects.items():
+            obj.load_state_dict(state["objects"][name])
+        generator.set_state(state["generator"])
+        self.extra.update(state["extra"])  # in place: the caller holds this dict
+        return int(state["step"])
+
+    def save(self, step: int, generator: torch.Generator, objects: dict[str, Any]) -> None:
+        if step not in self.at:
+            return
+        state = {"step": step, "generator": generator.get_state(), "extra": self.extra,
+                 "objects": {name: obj.state_dict() for name, obj in objects.items()}}
+        with atomic_path(self.path, suffix=".pt") as tmp:
+            torch.save(state, tmp)
+
+    def discard(self) -> None:
+        self.path.unlink(missing_ok=True)
