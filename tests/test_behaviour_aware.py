@@ -22,7 +22,7 @@ def test_finds_six_graded_behaviours(toy):
         assert row.ari >= 0.95
 
 
-@pytest.mark.parametrize("n_behaviours", [1, 2])
+@pytest.mark.parametrize("n_behaviours", [1, pytest.param(2, marks=pytest.mark.slow)])
 def test_finds_one_or_two_behaviours(n_behaviours):
     data = make_toy_dataset(ToyConfig(n_behaviours=n_behaviours, seed=5))
     row = evaluate("behaviour-aware", data, seed=0)
