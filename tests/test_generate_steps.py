@@ -363,3 +363,27 @@ def test_collected_tiers_are_measured_on_the_data():
     broken = collected_tiers(data, {**selection, "policies": swapped})
     assert not broken["ordered"]
     assert format_collected_tiers(broken).startswith("WARNING: the tiers DO NOT HOLD")
+
+
+def test_a_reselection_replaces_the_tasks_policies_in_the_zoo(tmp_path):
+    from mbbench.generate.zoo import export_to_zoo, read_zoo
+
+    def selection(steps):
+        policies = []
+        for label, step in enumerate(steps):
+            weights = tmp_path / "train" / f"step-{step}"
+            weights.parent.mkdir(exist_ok=True)
+            for suffix in (".pt", ".json"):
+                weights.with_suffix(suffix).write_text(str(step))
+            policies.append({"label": label, "tier": "expert", "seed": label, "step": step,
+                             "policy_id": f"hopper-ppo-seed{label}-step{step}",
+                             "weights": str(weights), "sha256": "x"})
+        return {"policies": policies, "tiers_met": True}
+
+    zoo = tmp_path / "zoo"
+    export_to_zoo(selection([10, 20]), "hopper", "standard", "PPO", zoo)
+    export_to_zoo(selection([10, 30]), "hopper", "standard", "PPO", zoo)
+    files = sorted(p.name for p in (zoo / "hopper").iterdir())
+    assert files == ["hopper-ppo-seed0-step10.json", "hopper-ppo-seed0-step10.pt",
+                     "hopper-ppo-seed1-step30.json", "hopper-ppo-seed1-step30.pt"]
+    assert [p["step"] for p in read_zoo(zoo)["policies"]] == [10, 30]

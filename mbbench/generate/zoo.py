@@ -37,7 +37,8 @@ def read_zoo(directory: str | Path) -> dict[str, Any]:
 
 def export_to_zoo(selection: dict, task: str, preset: str, algorithm: str,
                   directory: str | Path) -> Path:
-    """Copy a task's six selected policies into the zoo and merge them into its manifest."""
+    """Copy a task's six selected policies into the zoo and merge them into its manifest; the
+    policies of the task's previous selection that this one does not keep are removed."""
     directory = Path(directory)
     doc = read_zoo(directory) if (directory / MANIFEST).is_file() else {
         "format": FORMAT, "policies": [], "selections": {}}
@@ -50,12 +51,18 @@ def export_to_zoo(selection: dict, task: str, preset: str, algorithm: str,
         entries.append({**{k: v for k, v in policy.items() if k != "weights"},
                         "task": task, "preset": preset, "algorithm": algorithm,
                         "path": relative})
+    replaced = [p for p in doc["policies"] if (p["task"], p["preset"]) == (task, preset)]
     doc["policies"] = [p for p in doc["policies"]
                        if (p["task"], p["preset"]) != (task, preset)] + entries
     doc["policies"].sort(key=lambda p: (p["task"], p["preset"], p["label"]))
     doc["selections"][f"{task}/{preset}"] = {k: v for k, v in selection.items()
                                              if k != "policies"}
     write_json_atomic(directory / MANIFEST, doc)
+    kept = {p["path"] for p in doc["policies"]}
+    for old in replaced:  # a reselection's dropped policies leave the zoo with it
+        if old["path"] not in kept:
+            for suffix in (".pt", ".json"):
+                (directory / (old["path"] + suffix)).unlink(missing_ok=True)
     return directory / MANIFEST
 
 
