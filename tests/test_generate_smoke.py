@@ -183,7 +183,8 @@ def test_door_smoke_end_to_end(tmp_path, monkeypatch):
     assert data.n_behaviours == 6 and data.act_dim == 28 and data.obs_dim == 39
     assert (data.episode_lengths == 200).all()
     assert "gymnasium-robotics" in data.metadata["versions"]
-    assert "sign error" in data.metadata["env_notes"]
+    assert data.metadata["env_id"] == "mbbench/AdroitHandDoor-v2"  # the corrected reward
+    assert "corrected hand-to-object reward" in data.metadata["env_notes"]
 
 
 def test_generate_without_trained_seeds_for_select_is_a_clean_error(tmp_path):
