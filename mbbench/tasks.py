@@ -156,11 +156,14 @@ DOOR_RECIPES = _recipes("TD3", 0.2, 1_000_000, vecnormalize=True, eval_episodes=
 #: the nail terms (-10 x nail depth left, +25/+75 bonuses) dominate, so PPO behind VecNormalize
 #: learns to strike the nail. One-seed trial, 10 episodes per checkpoint: -232 (step 0), -236,
 #: -267, -219 (80k), +4.7 +- 148 (106k), -39, -82 (150k); at 106k the nail goes 0.03-0.04 m in
-#: on 3 of 10 episodes. The learning is a jump, so checkpoints come every 12k steps. An
+#: on 3 of 10 episodes. The learning is a jump (checkpoints every 1/20 of the budget). An
 #: episode either drives the nail (10,000-20,000) or not (-100 to -230), so 20 episodes measure a
 #: checkpoint to +-1,100 (a third of the tier scale): the selection's contenders are measured
-#: again on 300 episodes (``select_episodes``, see ``generate/confirm.py``).
-HAMMER_RECIPES = _recipes("SAC", 0.2, 240_000, vecnormalize=True, eval_episodes=20,
+#: again on 300 episodes (``select_episodes``, see ``generate/confirm.py``). On the corrected
+#: reward 240k steps were too few (six seeds, best deterministic checkpoints 479, 422, 3,436,
+#: 844, -28, 1,065, still jumping at 220-240k; one expert, intermediate and weak tiers
+#: overlapping in the data), so the standard preset trains 1M steps, as Door.
+HAMMER_RECIPES = _recipes("SAC", 0.2, 1_000_000, vecnormalize=True, eval_episodes=20,
                           select_episodes=300)
 
 
