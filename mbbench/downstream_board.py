@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from mbbench.atomic import atomic_path
 from mbbench.benchmark.downstream import HEADLINES, ORACLE
 from mbbench.benchmark.rows import ResultRow
 from mbbench.errors import MbbenchError
+from mbbench.figures import pyplot, save_figure
 from mbbench.tasks import TASKS
 
 CURVES_FIGURE = "downstream-curves.png"
@@ -128,7 +128,7 @@ def _table(headers: Sequence[str], body: Sequence[Sequence[str]]) -> list[str]:
 def render_curves(rows: Sequence[ResultRow], path: str | Path) -> Path:
     """Score against gradient steps of Multi, Uni* and Oracle Uni* (mean over seeds), one
     panel per (algorithm, task), for the first clustering method of each algorithm."""
-    plt = _pyplot()
+    plt = pyplot()
     groups = _group(rows)
     chosen = {}
     for algorithm, method in sorted(groups, key=_order):
@@ -158,14 +158,14 @@ def render_curves(rows: Sequence[ResultRow], path: str | Path) -> Path:
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, fontsize=7, ncol=3, loc="upper center")
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.4 / fig.get_figheight()))
-    return _save(fig, path, plt)
+    return save_figure(fig, path)
 
 
 def render_score_vs_ari(rows: Sequence[ResultRow], clustering: Sequence[ResultRow],
                         path: str | Path) -> Path:
     """Each clustering method's Uni* score against its ARI on the same dataset (means over
     seeds), one panel per algorithm."""
-    plt = _pyplot()
+    plt = pyplot()
     ari: dict[tuple[str, str], list[float]] = defaultdict(list)
     for row in clustering:
         if row.ok and row.ari is not None:
@@ -184,7 +184,7 @@ def render_score_vs_ari(rows: Sequence[ResultRow], clustering: Sequence[ResultRo
         ax.axis("off")
         ax.text(0.5, 0.5, "no clustering method with both downstream and ARI rows",
                 ha="center", va="center", fontsize=8)
-        return _save(fig, path, plt)
+        return save_figure(fig, path)
     fig, axes = plt.subplots(1, len(points), squeeze=False, figsize=(3.6 * len(points), 3.2))
     for ax, (algorithm, methods) in zip(axes[0], sorted(points.items()), strict=True):
         for method, xy in sorted(methods.items()):
@@ -195,21 +195,4 @@ def render_score_vs_ari(rows: Sequence[ResultRow], clustering: Sequence[ResultRo
     axes[0, 0].set_ylabel("Uni* score")
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
-    return _save(fig, path, plt)
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: str | Path, plt) -> Path:
-    path = Path(path)
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

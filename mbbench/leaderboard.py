@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from mbbench.atomic import atomic_path, write_text_atomic
+from mbbench.atomic import write_text_atomic
 from mbbench.benchmark.results import ResultStore, latest_rows
 from mbbench.benchmark.rows import ResultRow
 from mbbench.downstream_board import (
@@ -27,6 +27,7 @@ from mbbench.downstream_board import (
     render_score_vs_ari,
 )
 from mbbench.errors import MbbenchError
+from mbbench.figures import pyplot, save_figure
 from mbbench.generate.manifest import current_entries, read_manifest
 from mbbench.methods.registry import available_methods
 from mbbench.tasks import TASKS, VARIANTS
@@ -348,10 +349,7 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
 
 def render_figure(rows: Sequence[ResultRow], path: str | Path) -> Path:
     """Grouped bar chart of mean ARI per dataset and method, one panel per variant."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     grid = _Grid(rows)
     variants = grid.variants()
@@ -376,11 +374,7 @@ def render_figure(rows: Sequence[ResultRow], path: str | Path) -> Path:
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, fontsize=7, ncol=4, loc="upper center")
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.5 / fig.get_figheight()))
-    path = Path(path)
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def publish(results: Sequence[str | Path], out_dir: str | Path, note: str | None = None,

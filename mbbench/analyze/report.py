@@ -17,11 +17,12 @@ import pandas as pd
 
 from mbbench import catalog
 from mbbench.analyze import paper
-from mbbench.atomic import atomic_path, write_text_atomic
+from mbbench.atomic import write_text_atomic
 from mbbench.benchmark.labels import LabelStore
 from mbbench.benchmark.results import ResultStore
 from mbbench.data import Trajectories
 from mbbench.features import taat
+from mbbench.figures import pyplot, save_figure
 
 #: The paper's Table 2: task -> (silhouette, Calinski-Harabasz, Davies-Bouldin), each
 #: (TAAT, single actions).
@@ -93,24 +94,9 @@ def _stored_labels(data: Trajectories, results: Sequence[str | Path]
     return found
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: Path, plt) -> None:
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-
-
 def _curves_figure(frame: pd.DataFrame, x: str, y: str, xlabel: str, ylabel: str,
                    path: Path, log_x: bool = False) -> None:
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
     for task, part in frame.groupby("task", sort=True):
         ax.plot(part[x], part[y], marker=".", label=task)
@@ -120,11 +106,11 @@ def _curves_figure(frame: pd.DataFrame, x: str, y: str, xlabel: str, ylabel: str
     ax.set_ylabel(ylabel)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    _save(fig, path, plt)
+    save_figure(fig, path)
 
 
 def _matrix_figure(matrix: pd.DataFrame, path: Path, name: str) -> None:
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(4, 3.5))
     image = ax.imshow(matrix.to_numpy(), cmap="viridis")
     for (i, j), value in np.ndenumerate(matrix.to_numpy()):
@@ -134,14 +120,14 @@ def _matrix_figure(matrix: pd.DataFrame, path: Path, name: str) -> None:
     ax.set_title(f"{name}: mean of the lowest 5% of action distances", fontsize=8)
     fig.colorbar(image, ax=ax)
     fig.tight_layout()
-    _save(fig, path, plt)
+    save_figure(fig, path)
 
 
 def _tsne_figure(data: Trajectories, labelled: dict[str, np.ndarray], path: Path,
                  name: str) -> None:
     from sklearn.manifold import TSNE
 
-    plt = _pyplot()
+    plt = pyplot()
     points = TSNE(2, random_state=0, init="pca").fit_transform(taat(data))
     panels = {"true label": data.labels, **labelled}
     fig, axes = plt.subplots(1, len(panels), squeeze=False, figsize=(3 * len(panels), 3))
@@ -152,7 +138,7 @@ def _tsne_figure(data: Trajectories, labelled: dict[str, np.ndarray], path: Path
         ax.set_yticks([])
     fig.suptitle(f"{name}: t-SNE of the TAATs", fontsize=9)
     fig.tight_layout()
-    _save(fig, path, plt)
+    save_figure(fig, path)
 
 
 def _readme(frames: dict[str, pd.DataFrame], per_behaviour: int, pair_actions: int,

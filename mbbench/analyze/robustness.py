@@ -17,8 +17,9 @@ import numpy as np
 import pandas as pd
 
 from mbbench import catalog
-from mbbench.atomic import atomic_path, write_text_atomic
+from mbbench.atomic import write_text_atomic
 from mbbench.benchmark.campaign import dataset_sha256, run_benchmark
+from mbbench.figures import pyplot, save_figure
 from mbbench.generate.derive import SWEEPS, check_sweep, parse_point, point_id
 
 
@@ -83,10 +84,7 @@ def scaling_exponents(table: pd.DataFrame) -> dict[str, float]:
 
 
 def _figure(part: pd.DataFrame, sweep: str, path: Path, base: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
     runtime = sweep == "transitions"
@@ -117,6 +115,4 @@ def _figure(part: pd.DataFrame, sweep: str, path: Path, base: str) -> None:
     axes[0].legend(fontsize=7)
     fig.suptitle(f"{base}: {sweep} sweep", fontsize=9)
     fig.tight_layout()
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_figure(fig, path)

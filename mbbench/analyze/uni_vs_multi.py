@@ -17,11 +17,12 @@ import numpy as np
 import pandas as pd
 
 from mbbench import catalog
-from mbbench.atomic import atomic_path, write_text_atomic
+from mbbench.atomic import write_text_atomic
 from mbbench.benchmark.downstream import PolicyJob, spec_for, train_policy
 from mbbench.benchmark.policies import PolicyStore, policy_key, rows_sha256
 from mbbench.downstream.scores import tier_scale
 from mbbench.errors import MbbenchError
+from mbbench.figures import pyplot, save_figure
 from mbbench.parallel import Crashed, run_parallel
 
 
@@ -94,10 +95,7 @@ def _curves(meta: list[dict], results: dict[str, dict]) -> pd.DataFrame:
 
 
 def _figure(frame: pd.DataFrame, path: Path, task: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     panels = sorted({(a, t) for a, t in zip(frame["algorithm"], frame["tier"], strict=True)})
     fig, axes = plt.subplots(1, len(panels), squeeze=False, figsize=(3.2 * len(panels), 3))
@@ -112,6 +110,4 @@ def _figure(frame: pd.DataFrame, path: Path, task: str) -> None:
         ax.legend(fontsize=6)
     axes[0, 0].set_ylabel("normalised score")
     fig.tight_layout()
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_figure(fig, path)

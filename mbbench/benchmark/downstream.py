@@ -23,7 +23,6 @@ once, however many rows need it, and a killed campaign resumes with the missing 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -34,6 +33,7 @@ import numpy as np
 
 from mbbench import catalog
 from mbbench.benchmark.campaign import DEFAULT_RESULTS, run_benchmark
+from mbbench.benchmark.evaluate import load_cached
 from mbbench.benchmark.labels import LabelStore, labels_sha256
 from mbbench.benchmark.policies import PolicyStore, policy_key, rows_sha256
 from mbbench.benchmark.results import ResultStore
@@ -109,17 +109,12 @@ def dataset_task(data: Trajectories) -> Task:
     return task
 
 
-@functools.lru_cache(maxsize=2)
-def _load(dataset: str) -> Trajectories:
-    return catalog.load_dataset(dataset)
-
-
 def train_policy(job: PolicyJob) -> dict[str, Any]:
     """Train and evaluate one policy; any failure (a diverging loss included) is returned as
     ``{"key", "error"}`` so the campaign goes on."""
     start = time.perf_counter()
     try:
-        data = _load(job.dataset)
+        data = load_cached(job.dataset)
         curve = train_and_evaluate(dataset_task(data), data, job.rows, job.spec, job.seed)
     except Exception as exc:  # one failed policy must not stop the campaign
         return {"key": job.key, "error": f"{job.what}: {type(exc).__name__}: {exc}"}
@@ -157,7 +152,7 @@ def run_downstream(
         get_method(method)  # an unregistered method fails before any work
     params = params or {}
     ids = [catalog.canonical_id(d) for d in datasets]
-    loaded = {d: _load(d) for d in ids}
+    loaded = {d: load_cached(d) for d in ids}
     for dataset, data in loaded.items():
         dataset_task(data)
         if not data.has_labels:

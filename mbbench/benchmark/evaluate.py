@@ -103,7 +103,7 @@ def measure(
 ) -> Outcome:
     """:func:`evaluate`, also returning the labels the row was scored from."""
     if isinstance(data, str):
-        data = _load_cached(catalog.canonical_id(data))
+        data = load_cached(catalog.canonical_id(data))
     instance = _instantiate(method, params)
     row = _base_row(instance, data, seed)
     if not data.has_labels:
@@ -147,7 +147,7 @@ def apply_scores(row: ResultRow, data: Trajectories, labels: np.ndarray) -> None
 def run_job(job: Job) -> Outcome:
     """Evaluate one job (the unit of work the runner fans out)."""
     try:
-        data = _load_cached(catalog.canonical_id(job.dataset))
+        data = load_cached(catalog.canonical_id(job.dataset))
     except MbbenchError as exc:
         return failed_job(job, f"dataset: {exc}")
     return measure(job.method, data, job.seed, job.params, job.time_limit)
@@ -164,8 +164,9 @@ def failed_job(job: Job, reason: str) -> Outcome:
 
 # ---------------------------------------------------------------------- internals
 @functools.lru_cache(maxsize=2)
-def _load_cached(dataset_id: str) -> Trajectories:
-    """A worker evaluates many jobs on the same dataset; load it once."""
+def load_cached(dataset_id: str) -> Trajectories:
+    """A worker evaluates many jobs on the same dataset; load it once (the downstream campaign
+    shares this cache)."""
     return catalog.load_dataset(dataset_id)
 
 

@@ -13,7 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from mbbench.atomic import atomic_path, write_json_atomic
+from mbbench.atomic import write_json_atomic
+from mbbench.figures import pyplot, save_figure
 
 
 def write_diagnostics(folder: str | Path, clusters: list[dict[str, Any]]) -> None:
@@ -27,10 +28,7 @@ def write_diagnostics(folder: str | Path, clusters: list[dict[str, Any]]) -> Non
 
 
 def _plot(path: Path, cluster: dict[str, Any]) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     probs = np.asarray(cluster["probabilities"])
     grid, density = cluster["curve"]
@@ -45,6 +43,4 @@ def _plot(path: Path, cluster: dict[str, Any]) -> None:
     ax.set_xlabel("trajectory probability")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=100, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
