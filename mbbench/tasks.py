@@ -111,12 +111,17 @@ SMOKE_PPO = (("n_steps", 256), ("batch_size", 64), ("n_epochs", 4))
 #: walks (one-seed trial: 1,420 at 100k, 1,891 at 300k steps). Humanoid, same recipe: 508 at
 #: 50k and 570-720 from 100k on, against ~460 after 300k with the defaults.
 CAUTIOUS_PPO = (("policy_kwargs", {"log_std_init": -1.0}),)
+#: Ant's collection noise. Under N(0, 0.2) the PPO walkers barely beat standing still (-v1:
+#: untrained 825, best contender 1,112, tiers unordered in the data); under N(0, 0.1), 20
+#: episodes each: untrained 963, early checkpoints 1,046-1,078, the best 1,363-1,422.
+ANT_SIGMA = 0.1
 
 
 def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
              vecnormalize: bool = False, eval_episodes: int = 5,
              ppo_extra: tuple[tuple[str, Any], ...] = (),
-             standard_seeds: int = 6, select_episodes: int = 50) -> dict[str, Recipe]:
+             standard_seeds: int = 6, select_episodes: int = 50,
+             standard_sigma: float = 0.2) -> dict[str, Recipe]:
     """The three presets of a task: smoke (tests), standard (the board), paper (Table 7).
 
     The standard and paper presets measure the selection's contenders as behaviour policies
@@ -127,7 +132,7 @@ def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
         "smoke": Recipe("PPO", 4_096, 6, 1_024, 2, 2_000, 0.2, hyperparameters=SMOKE_PPO,
                         collect_envs=4),
         "standard": Recipe("PPO", standard_steps, standard_seeds, standard_steps // 20,
-                           eval_episodes, 100_000, 0.2,
+                           eval_episodes, 100_000, standard_sigma,
                            hyperparameters=STANDARD_PPO + ppo_extra, vecnormalize=vecnormalize,
                            select_episodes=select_episodes),
         "paper": Recipe(paper_algorithm, 1_000_000, 6, 50_000, 10, 500_000, paper_sigma,
@@ -183,7 +188,7 @@ TASKS: dict[str, Task] = {
              _recipes("SAC", 0.15, 300_000, vecnormalize=True, standard_seeds=8)),
         Task("ant", "Ant-v5", "locomotion", -325.6, 3879.7, D4RL_SOURCE,
              _recipes("SAC", 0.2, 300_000, vecnormalize=True, eval_episodes=10,
-                      ppo_extra=CAUTIOUS_PPO), tier_floor="untrained"),
+                      ppo_extra=CAUTIOUS_PPO, standard_sigma=ANT_SIGMA), tier_floor="untrained"),
         Task("humanoid", "Humanoid-v5", "locomotion", None, None,
              "D4RL has no humanoid references; normalised scores are not reported",
              _recipes("SAC", 0.2, 300_000, vecnormalize=True, eval_episodes=10,
