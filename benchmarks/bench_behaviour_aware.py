@@ -7,6 +7,9 @@
    step scored, a fresh classifier every round); baseline: kmeans-taat in the same run.
 3. pg-kmeans (given K) on the same data, as a ratio to behaviour-aware's time in the same run
    (target: <= 5 minutes per standard dataset).
+4. behaviour-aware-refined: the same extraction plus the refinement; the refinement's added
+   time as a share of behaviour-aware's in the same run (target: <= 50%), and its peak memory
+   (target: < 4 GB extra on Humanoid).
 
 Run: python benchmarks/bench_behaviour_aware.py [--episodes-per-behaviour 1000] [--skip-off]
      [--dataset ID]   (a local dataset instead of the toy, e.g. mbbench/humanoid/standard-mixed-v0)
@@ -60,6 +63,12 @@ def bench_full(data, skip_off: bool) -> None:
     row = evaluate("pg-kmeans", data)
     print(f"  pg-kmeans (given K)       ARI {row.ari:.3f}  {row.time_s:7.1f} s "
           f"({row.time_s / reference.time_s:.2f}x behaviour-aware)  "
+          f"peak +{row.peak_memory_mb:.0f} MB")
+    row = evaluate("behaviour-aware-refined", data)
+    added = row.time_s - reference.time_s
+    print(f"  behaviour-aware-refined   ARI {row.ari:.3f}  K {row.k_estimated}  "
+          f"{row.time_s:7.1f} s (refinement +{added:.1f} s = "
+          f"{added / reference.time_s:.0%} of behaviour-aware)  "
           f"peak +{row.peak_memory_mb:.0f} MB")
 
 

@@ -33,7 +33,8 @@ from mbbench.methods.registry import available_methods
 from mbbench.tasks import TASKS, VARIANTS
 
 METHOD_ORDER = ("kmeans-actions", "kmeans-transitions", "kmeans-taat", "pg-kmeans",
-                "dbscan-taat", "gmm-bic-taat", "hdbscan-taat", "behaviour-aware")
+                "dbscan-taat", "gmm-bic-taat", "hdbscan-taat", "behaviour-aware",
+                "behaviour-aware-refined")
 DOMAIN_ORDER = ("locomotion", "hand", "toy", "other")
 FIGURE_NAME = "ari.png"
 

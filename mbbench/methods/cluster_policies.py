@@ -49,6 +49,12 @@ class StepSample:
                    torch.from_numpy(standardise(data.actions[rows]).astype(np.float32)),
                    episode[rows], np.concatenate([[0], np.cumsum(counts)]))
 
+    def rows_of(self, trajectories: np.ndarray) -> np.ndarray:
+        """The sample's rows of the given trajectories, in their order."""
+        lengths = np.diff(self.starts)[trajectories]
+        first = np.repeat(self.starts[trajectories] - np.cumsum(lengths) + lengths, lengths)
+        return first + np.arange(lengths.sum())
+
     def trajectory_means(self, per_row: np.ndarray) -> np.ndarray:
         """[E, M] mean over each trajectory's rows of the [R, M] values."""
         lengths = np.diff(self.starts)
@@ -71,6 +77,15 @@ class ClusterPolicies:
     def n_members(self) -> int:
         return self.log_std.shape[0]
 
+    @torch.no_grad()
+    def start_from(self, source: ClusterPolicies, members: np.ndarray) -> None:
+        """Member m starts as ``source``'s member ``members[m]`` (a split's two halves begin
+        as their cluster's policy); the optimiser starts afresh."""
+        index = torch.from_numpy(np.asarray(members, dtype=np.int64))
+        for mine, theirs in zip(self.mean.parameters(), source.mean.parameters(), strict=True):
+            mine.copy_(theirs[index])
+        self.log_std.copy_(source.log_std[index])
+
     def _log_prob(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """[M, B] log-density of ``actions`` ([M, B, A] or [B, A]) given ``states``."""
         z = (actions - self.mean(states)) / self.log_std.exp()
@@ -82,14 +97,29 @@ class ClusterPolicies:
         it (-1: none). Every step draws ``batch_size`` rows per member."""
         member = member_of_trajectory[self.sample.owner]
         kept = np.flatnonzero(member >= 0)
-        order = torch.from_numpy(kept[np.argsort(member[kept], kind="stable")])
-        counts = torch.from_numpy(np.bincount(member[kept], minlength=self.n_members))
+        rows = kept[np.argsort(member[kept], kind="stable")]
+        self._fit_rows(rows, np.bincount(member[kept], minlength=self.n_members), steps,
+                       batch_size, generator)
+
+    def fit_groups(self, groups: list[np.ndarray], steps: int, batch_size: int,
+                   generator: torch.Generator) -> None:
+        """Like :meth:`fit`, where member m learns from the trajectories ``groups[m]``; groups
+        may overlap (a pooled policy of two clusters beside each cluster's own)."""
+        rows = [self.sample.rows_of(group) for group in groups]
+        self._fit_rows(np.concatenate(rows), np.array([r.size for r in rows]), steps,
+                       batch_size, generator)
+
+    def _fit_rows(self, rows: np.ndarray, counts: np.ndarray, steps: int, batch_size: int,
+                  generator: torch.Generator) -> None:
+        """Adam on member m's rows ``rows[offset_m : offset_m + counts[m]]``."""
+        order = torch.from_numpy(rows)
+        counts = torch.from_numpy(counts)
         offsets = torch.cumsum(counts, 0) - counts
         for _ in range(steps):
             draw = (torch.rand(self.n_members, batch_size, generator=generator)
                     * counts[:, None]).long()
-            rows = order[(offsets[:, None] + draw).clamp(max=max(len(order) - 1, 0))]
-            log_prob = self._log_prob(self.sample.states[rows], self.sample.actions[rows])
+            picked = order[(offsets[:, None] + draw).clamp(max=max(len(order) - 1, 0))]
+            log_prob = self._log_prob(self.sample.states[picked], self.sample.actions[picked])
             loss = -(log_prob.mean(1) * (counts > 0)).sum()  # a member with no data idles
             self.optimiser.zero_grad(set_to_none=True)
             loss.backward()

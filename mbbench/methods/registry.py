@@ -32,6 +32,7 @@ BUILTIN_METHODS = {
     "hdbscan-taat": "mbbench.baselines.model_selection:HDBSCANTAAT",
     "pg-kmeans": "mbbench.baselines.pg_kmeans:PGKMeans",
     "behaviour-aware": "mbbench.methods.behaviour_aware.method:BehaviourAware",
+    "behaviour-aware-refined": "mbbench.methods.behaviour_aware.refined:BehaviourAwareRefined",
 }
 _REGISTRY: dict[str, type[ClusteringMethod]] = {}
 _SOURCES: dict[str, str] = {}

@@ -1,0 +1,258 @@
+"""The refinement of ``behaviour-aware-refined``: fix the extraction's clusters, and K, by the
+clusters' policies.
+
+The paper's extraction gets most trajectories right but K wrong in a few ways (see the stored
+board labels): a small spurious cluster of mixed trajectories (HalfCheetah's seventh, 11
+trajectories), two or more behaviours in one cluster (Hopper's labels 3 + 4, Pen's 1,500 of
+three behaviours), one behaviour cut in two (a Door expert as 169 + 331), or a cluster that
+took part of another. All are questions about policies, which one Gaussian behaviour-cloning
+policy per cluster (:mod:`mbbench.methods.cluster_policies`) answers. A round:
+
+1. **Absorb.** Clusters under ``min_cluster`` trajectories (the method's larger of a count
+   and a share of the dataset) are dissolved; their trajectories are unassigned (too few to
+   learn a policy from, as the paper's last-cluster rule has it for the extraction).
+2. **Reassign.** Policy-Guided K-means from the current clusters: every trajectory moves to
+   the cluster whose policy gives its actions the highest mean log-likelihood, to a fixed
+   point. Unassigned trajectories find their cluster here.
+3. **Merge.** The *held-out divergence* of two clusters: fresh policies learn from a random
+   half of each cluster's trajectories; on the other half, the median over i's held-out
+   trajectories of how much better i's policy explains them than j's (mean log-density per
+   step and action dimension), taken the smaller way round. Clusters that differ by less
+   than ``merge_divergence`` join (average linkage). A cluster under ``split_min / 2``
+   trajectories never merges: its policy is too poor to judge by (the toy's 8-trajectory
+   behaviours score -0.56 to -0.81, "the same", against every cluster).
+4. **Split.** Every cluster of at least ``2 * split_min`` trajectories is cut in two by a
+   2-means of its trajectories' TAATs, then by a Policy-Guided 2-means inside it, both halves
+   starting from the cluster's policy (all clusters in one batched network); a half under
+   ``split_min`` withdraws the proposal. A split stands where the halves' held-out divergence
+   is at least ``split_divergence``.
+
+Between the two thresholds the extraction's decision stands. Measured with the true labels
+(README, "behaviour-aware-refined"): two behaviours of a standard dataset differ by 0.14-0.89,
+the two halves of one behaviour cut where its policy fits worst by at most 0.07; the toy's
+neighbouring behaviours by 0.07-0.10 (too close to split by this test: TAAT separates them).
+
+Rounds repeat until one neither merges nor splits; if ``rounds`` run out first, a last
+reassignment settles the boundaries. Policies learn from, and judge, at most
+``steps_per_trajectory`` random steps of each trajectory. Every decision and its evidence go to
+``refinement.json`` in the diagnostics folder.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+from scipy.cluster.hierarchy import fcluster, linkage
+from scipy.spatial.distance import squareform
+from sklearn.cluster import KMeans
+from sklearn.metrics import adjusted_rand_score
+from threadpoolctl import threadpool_limits
+
+from mbbench.data import Trajectories
+from mbbench.features import taat
+from mbbench.methods.cluster_policies import ClusterPolicies, StepSample
+
+_NEVER = 1e6  # a divergence no merge threshold reaches
+
+
+@dataclass(frozen=True)
+class RefineSettings:
+    """The refinement's hyperparameters (documented on ``BehaviourAwareRefined``)."""
+
+    rounds: int
+    pg_rounds: int
+    steps: int
+    test_steps: int
+    hidden: int
+    batch_size: int
+    learning_rate: float
+    steps_per_trajectory: int
+    min_cluster: int
+    split_min: int
+    split_divergence: float
+    merge_divergence: float
+
+
+@dataclass
+class Refinement:
+    """One refinement run: the step sample, the randomness and the decision log."""
+
+    data: Trajectories
+    settings: RefineSettings
+    rng: np.random.Generator
+    generator: torch.Generator
+    log: list[dict[str, Any]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.sample = StepSample.of(self.data, self.settings.steps_per_trajectory, self.rng)
+        self.taat = taat(self.data)
+
+    def run(self, labels: np.ndarray) -> np.ndarray:
+        """Refined labels 0..K-1 for every trajectory, from the extraction's ``labels``."""
+        labels = _compact(labels)
+        for round_ in range(self.settings.rounds):
+            k_in = int(labels.max()) + 1
+            reassigned, policies = self.reassign(self.absorb(labels))
+            merged, kept = self.merge(reassigned)
+            units, parent = self.propose_splits(merged, policies, kept)
+            labels = self.split(units, parent)
+            settled = adjusted_rand_score(reassigned, labels) == 1.0  # no merge, no split
+            self.log.append({"round": round_, "k_in": k_in, "k_out": int(labels.max() + 1),
+                             "settled": bool(settled)})
+            if settled:  # another round would repeat the same tests on the same clusters
+                return labels
+        return self.reassign(self.absorb(labels))[0]
+
+    # ------------------------------------------------------------------ the steps
+    def absorb(self, labels: np.ndarray) -> np.ndarray:
+        """Unassign (-1) the trajectories of clusters under ``min_cluster``; the rest
+        renumbered. At least one cluster always stays: the largest."""
+        sizes = np.bincount(labels[labels >= 0])
+        small = sizes < self.settings.min_cluster
+        small[np.argmax(sizes)] = False
+        if small.any():
+            self.log.append({"step": "absorb", "sizes": sizes[small].tolist()})
+        kept = np.where(small[np.maximum(labels, 0)] | (labels < 0), -1, labels)
+        return _compact(kept)
+
+    def reassign(self, labels: np.ndarray, allowed: np.ndarray | None = None,
+                 start: tuple[ClusterPolicies, np.ndarray] | None = None
+                 ) -> tuple[np.ndarray, ClusterPolicies]:
+        """Policy-Guided K-means from ``labels`` (-1: unassigned, placed by the first fit):
+        the labels at its fixed point and the policies. ``allowed`` ([E, K] bool) limits
+        where each trajectory may go; ``start`` = (policies, member of each) warm-starts."""
+        k = int(labels.max()) + 1 if allowed is None else allowed.shape[1]
+        policies = self._policies(k)
+        if start is not None:
+            policies.start_from(*start)
+        for _ in range(self.settings.pg_rounds):
+            policies.fit(labels, self.settings.steps, self.settings.batch_size, self.generator)
+            fit = policies.trajectory_fit()
+            if allowed is not None:
+                fit = np.where(allowed, fit, -np.inf)
+            moved = np.argmax(fit, axis=1)
+            if np.array_equal(moved, labels):
+                break
+            labels = moved
+        if allowed is not None:
+            return labels, policies
+        # clusters the reassignment emptied are gone; renumber labels and policies alike
+        kept = np.unique(labels)
+        slim = self._policies(kept.size)
+        slim.start_from(policies, kept)
+        return _compact(labels), slim
+
+    def propose_splits(self, labels: np.ndarray, policies: ClusterPolicies, kept: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """(unit of every trajectory, the cluster each unit came from): clusters big enough
+        are cut in two by TAAT 2-means then a Policy-Guided 2-means inside them, both halves
+        starting from the cluster's policy (``policies[kept[c]]`` for cluster c)."""
+        k = int(labels.max()) + 1
+        sizes = np.bincount(labels, minlength=k)
+        units = 2 * labels
+        for c in np.flatnonzero(sizes >= 2 * self.settings.split_min):
+            members = np.flatnonzero(labels == c)
+            units[members] += self._two_way_taat(members)
+        present = np.bincount(units, minlength=2 * k) > 0
+        allowed = (np.arange(2 * k) // 2 == labels[:, None]) & present
+        units, _ = self.reassign(units, allowed, (policies, kept[np.arange(2 * k) // 2]))
+        unit_sizes = np.bincount(units, minlength=2 * k)
+        lone = unit_sizes < self.settings.split_min  # a half too small: withdraw the split
+        units = np.where(lone[units] | lone[units ^ 1], 2 * labels, units)
+        units = _compact(units)
+        return units, _unit_parents(units, labels)
+
+    def merge(self, labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(labels after merging the clusters that do not differ, and for each new cluster
+        the old one whose policy it keeps: its largest part). Average linkage of the
+        clusters by held-out divergence, cut at ``merge_divergence``."""
+        k = int(labels.max()) + 1
+        if k == 1:
+            return labels, np.zeros(1, dtype=np.int64)
+        divergence = self.held_out_divergence(labels, k)
+        # a cluster under split_min / 2 trajectories learns too poor a policy to judge a merge
+        # by (the toy's 8-trajectory behaviours: divergence -0.56 to -0.81 against every
+        # cluster, i.e. "the same"): it never merges; the reassignment may still empty it
+        sizes = np.bincount(labels, minlength=k)
+        small = sizes < self.settings.split_min / 2
+        judged = np.where(small[:, None] | small[None, :], _NEVER, np.maximum(divergence, 0))
+        np.fill_diagonal(judged, 0.0)
+        tree = linkage(squareform(judged, checks=False), "average")
+        joined = _compact(fcluster(tree, t=self.settings.merge_divergence,
+                                   criterion="distance") - 1)
+        kept = np.array([np.flatnonzero(joined == c)[np.argmax(sizes[joined == c])]
+                         for c in range(joined.max() + 1)])
+        self.log.append({"step": "merge", "sizes": sizes.tolist(),
+                         "divergence": np.round(divergence, 4).tolist(),
+                         "merged_into": joined.tolist()})
+        return joined[labels], kept
+
+    def split(self, units: np.ndarray, parent: np.ndarray) -> np.ndarray:
+        """Clusters after the proposed splits whose halves differ by at least
+        ``split_divergence`` (held-out) are kept; the others rejoin."""
+        n_units = int(units.max()) + 1
+        if n_units == parent.max() + 1:  # nothing proposed
+            return parent[units]
+        divergence = self.held_out_divergence(units, n_units)
+        cluster = parent.copy()
+        next_cluster = int(parent.max()) + 1
+        decisions = []
+        for p in np.unique(parent):
+            halves = np.flatnonzero(parent == p)
+            if halves.size == 2:
+                gap = float(divergence[halves[0], halves[1]])
+                keep = gap >= self.settings.split_divergence
+                decisions.append({"cluster": int(p), "divergence": round(gap, 4),
+                                  "sizes": [int((units == h).sum()) for h in halves],
+                                  "split": bool(keep)})
+                if keep:
+                    cluster[halves[1]] = next_cluster
+                    next_cluster += 1
+        self.log.append({"step": "split", "decisions": decisions})
+        return _compact(cluster[units])
+
+    # ------------------------------------------------------------------ the evidence
+    def held_out_divergence(self, units: np.ndarray, n_units: int) -> np.ndarray:
+        """[U, U] symmetric divergence (0 on the diagonal), see the module docstring."""
+        test = self.rng.random(units.size) < 0.5
+        policies = self._policies(n_units)
+        policies.fit(np.where(test, -1, units), self.settings.test_steps,
+                     self.settings.batch_size, self.generator)
+        fit = policies.trajectory_fit() / self.sample.actions.shape[1]
+        gap = np.zeros((n_units, n_units))
+        for unit in range(n_units):
+            held = test & (units == unit)
+            if held.any():
+                gap[unit] = np.median(fit[held, unit][:, None] - fit[held], axis=0)
+        divergence = np.minimum(gap, gap.T)
+        np.fill_diagonal(divergence, 0.0)
+        return divergence
+
+    def _policies(self, n_members: int) -> ClusterPolicies:
+        return ClusterPolicies(n_members, self.sample, self.settings.hidden, self.generator,
+                               self.settings.learning_rate)
+
+    def _two_way_taat(self, members: np.ndarray) -> np.ndarray:
+        """0/1: a two-way k-means of the members' TAATs (one OpenMP thread, so the labels do
+        not depend on the machine)."""
+        model = KMeans(2, n_init=4, random_state=int(self.rng.integers(2**31 - 1)))
+        with threadpool_limits(limits=1, user_api="openmp"):
+            return model.fit_predict(self.taat[members])
+
+
+def _unit_parents(units: np.ndarray, parent: np.ndarray) -> np.ndarray:
+    """[U] the parent cluster of each unit (units never straddle parents)."""
+    out = np.zeros(int(units.max()) + 1, dtype=np.int64)
+    out[units] = parent
+    return out
+
+
+def _compact(labels: np.ndarray) -> np.ndarray:
+    """Labels renumbered 0..K-1 in order of their values; -1 (unassigned) stays -1."""
+    out = np.full(labels.shape, -1, dtype=np.int64)
+    assigned = labels >= 0
+    out[assigned] = np.unique(labels[assigned], return_inverse=True)[1]
+    return out

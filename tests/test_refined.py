@@ -1,0 +1,82 @@
+"""behaviour-aware-refined: the refinement splits merged behaviours, merges or dissolves spurious
+clusters, and leaves a correct clustering alone (planted labels on the toy)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from mbbench.errors import MbbenchError
+from mbbench.generate.toy import ToyConfig, make_toy_dataset
+from mbbench.methods import make_method
+from mbbench.metrics import adjusted_rand_index
+
+#: Behaviours 0.6 apart: distinct as policies too (held-out divergence well above the split
+#: threshold), where the default toy's 0.25 separates them by TAAT only.
+EASY = ToyConfig(separation=0.6)
+
+
+@pytest.fixture(scope="module")
+def easy_toy():
+    return make_toy_dataset(EASY)
+
+
+def refine(data, labels, seed=0, **params):
+    return make_method("behaviour-aware-refined", params).refine(data, labels, seed)
+
+
+@pytest.mark.slow
+def test_a_correct_clustering_of_the_easy_toy_is_left_alone(easy_toy):
+    labels = refine(easy_toy, easy_toy.labels)
+    assert adjusted_rand_index(easy_toy.labels, labels) == 1.0
+
+
+@pytest.mark.slow
+def test_a_merged_pair_is_split(easy_toy):
+    merged = np.where(easy_toy.labels == 1, 0, easy_toy.labels)
+    labels = refine(easy_toy, merged)
+    assert np.unique(labels).size == 6
+    assert adjusted_rand_index(easy_toy.labels, labels) == 1.0
+
+
+@pytest.mark.slow
+def test_a_spurious_cluster_is_merged_and_a_tiny_one_dissolved(easy_toy):
+    planted = easy_toy.labels.copy()
+    planted[np.flatnonzero(easy_toy.labels == 2)[:20]] = 6  # half of behaviour 2 apart
+    planted[np.flatnonzero(easy_toy.labels == 3)[:3]] = 7  # 3 trajectories: under min_cluster
+    labels = refine(easy_toy, planted)
+    assert np.unique(labels).size == 6
+    assert adjusted_rand_index(easy_toy.labels, labels) == 1.0
+
+
+def test_decisions_and_their_evidence_go_to_the_diagnostics(easy_toy, tmp_path):
+    planted = easy_toy.labels.copy()
+    planted[np.flatnonzero(easy_toy.labels == 3)[:3]] = 6
+    labels = refine(easy_toy, planted, diagnostics=str(tmp_path), refine_rounds=1,
+                    refine_pg_rounds=2, refine_steps=50, refine_test_steps=100)
+    report = json.loads((tmp_path / "refinement.json").read_text())
+    assert report["extracted_k"] == 7 and report["refined_k"] == np.unique(labels).size
+    steps = [d.get("step") for d in report["decisions"]]
+    assert steps[:3] == ["absorb", "merge", "split"]
+    merge = report["decisions"][1]
+    assert len(merge["divergence"]) == 6 and merge["sizes"] == [40] * 6
+
+
+def test_it_is_deterministic_and_keeps_the_extraction_of_behaviour_aware():
+    toy = make_toy_dataset(ToyConfig(episodes_per_behaviour=12))
+    fast = {"refine_rounds": 1, "refine_pg_rounds": 2, "refine_steps": 30,
+            "refine_test_steps": 60, "z": 2000, "train_steps": 60}
+    refined = make_method("behaviour-aware-refined", fast)
+    first = refined.fit_predict(toy, seed=3)
+    np.testing.assert_array_equal(first, refined.fit_predict(toy, seed=3))
+    extraction = {k: v for k, v in fast.items() if not k.startswith("refine")}
+    plain = make_method("behaviour-aware", extraction).fit_predict(toy, seed=3)
+    # the refinement draws from its own random stream: fed the extraction, it gives the same
+    np.testing.assert_array_equal(first, refined.refine(toy, plain, seed=3))
+
+
+def test_bad_settings_are_refused():
+    with pytest.raises(MbbenchError, match="split_divergence"):
+        make_method("behaviour-aware-refined", {"split_divergence": -1.0}).validate_params()
