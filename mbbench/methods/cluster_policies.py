@@ -49,12 +49,6 @@ class StepSample:
                    torch.from_numpy(standardise(data.actions[rows]).astype(np.float32)),
                    episode[rows], np.concatenate([[0], np.cumsum(counts)]))
 
-    def rows_of(self, trajectories: np.ndarray) -> np.ndarray:
-        """The sample's rows of the given trajectories, in their order."""
-        lengths = np.diff(self.starts)[trajectories]
-        first = np.repeat(self.starts[trajectories] - np.cumsum(lengths) + lengths, lengths)
-        return first + np.arange(lengths.sum())
-
     def trajectory_means(self, per_row: np.ndarray) -> np.ndarray:
         """[E, M] mean over each trajectory's rows of the [R, M] values."""
         lengths = np.diff(self.starts)
@@ -99,14 +93,6 @@ class ClusterPolicies:
         kept = np.flatnonzero(member >= 0)
         rows = kept[np.argsort(member[kept], kind="stable")]
         self._fit_rows(rows, np.bincount(member[kept], minlength=self.n_members), steps,
-                       batch_size, generator)
-
-    def fit_groups(self, groups: list[np.ndarray], steps: int, batch_size: int,
-                   generator: torch.Generator) -> None:
-        """Like :meth:`fit`, where member m learns from the trajectories ``groups[m]``; groups
-        may overlap (a pooled policy of two clusters beside each cluster's own)."""
-        rows = [self.sample.rows_of(group) for group in groups]
-        self._fit_rows(np.concatenate(rows), np.array([r.size for r in rows]), steps,
                        batch_size, generator)
 
     def _fit_rows(self, rows: np.ndarray, counts: np.ndarray, steps: int, batch_size: int,
