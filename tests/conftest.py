@@ -75,11 +75,15 @@ def make_arrays(lengths=(3, 2), obs_dim=2, act_dim=1, seed=0) -> dict[str, np.nd
     }
 
 
+SLOW_METHODS = ("behaviour-aware", "behaviour-aware-refined")
+
+
 def pytest_collection_modifyitems(items):
     """The behaviour-aware conformance cases run its default search (z = 10^6 subsets per
-    cluster, a trained ensemble per round): seconds each, so they belong to the slow part."""
+    cluster, a trained ensemble per round), and behaviour-aware-refined adds its policy
+    refinement: seconds each, so they belong to the slow part."""
     for item in items:
         callspec = getattr(item, "callspec", None)
         if (item.module.__name__.endswith("test_conformance_builtin") and callspec is not None
-                and callspec.params.get("method_name") == "behaviour-aware"):
+                and callspec.params.get("method_name") in SLOW_METHODS):
             item.add_marker(pytest.mark.slow)

@@ -51,6 +51,7 @@ def test_a_spurious_cluster_is_merged_and_a_tiny_one_dissolved(easy_toy):
     assert adjusted_rand_index(easy_toy.labels, labels) == 1.0
 
 
+@pytest.mark.slow
 def test_decisions_and_their_evidence_go_to_the_diagnostics(easy_toy, tmp_path):
     planted = easy_toy.labels.copy()
     planted[np.flatnonzero(easy_toy.labels == 3)[:3]] = 6
@@ -64,6 +65,7 @@ def test_decisions_and_their_evidence_go_to_the_diagnostics(easy_toy, tmp_path):
     assert len(merge["divergence"]) == 6 and merge["sizes"] == [40] * 6
 
 
+@pytest.mark.slow
 def test_it_is_deterministic_and_keeps_the_extraction_of_behaviour_aware():
     toy = make_toy_dataset(ToyConfig(episodes_per_behaviour=12))
     fast = {"refine_rounds": 1, "refine_pg_rounds": 2, "refine_steps": 30,
