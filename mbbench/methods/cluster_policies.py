@@ -91,21 +91,14 @@ class ClusterPolicies:
         it (-1: none). Every step draws ``batch_size`` rows per member."""
         member = member_of_trajectory[self.sample.owner]
         kept = np.flatnonzero(member >= 0)
-        rows = kept[np.argsort(member[kept], kind="stable")]
-        self._fit_rows(rows, np.bincount(member[kept], minlength=self.n_members), steps,
-                       batch_size, generator)
-
-    def _fit_rows(self, rows: np.ndarray, counts: np.ndarray, steps: int, batch_size: int,
-                  generator: torch.Generator) -> None:
-        """Adam on member m's rows ``rows[offset_m : offset_m + counts[m]]``."""
-        order = torch.from_numpy(rows)
-        counts = torch.from_numpy(counts)
+        order = torch.from_numpy(kept[np.argsort(member[kept], kind="stable")])
+        counts = torch.from_numpy(np.bincount(member[kept], minlength=self.n_members))
         offsets = torch.cumsum(counts, 0) - counts
         for _ in range(steps):
             draw = (torch.rand(self.n_members, batch_size, generator=generator)
                     * counts[:, None]).long()
-            picked = order[(offsets[:, None] + draw).clamp(max=max(len(order) - 1, 0))]
-            log_prob = self._log_prob(self.sample.states[picked], self.sample.actions[picked])
+            rows = order[(offsets[:, None] + draw).clamp(max=max(len(order) - 1, 0))]
+            log_prob = self._log_prob(self.sample.states[rows], self.sample.actions[rows])
             loss = -(log_prob.mean(1) * (counts > 0)).sum()  # a member with no data idles
             self.optimiser.zero_grad(set_to_none=True)
             loss.backward()
