@@ -14,14 +14,13 @@ was computed in a worker process or in the main one.
 from __future__ import annotations
 
 import numpy as np
-from sklearn.cluster import KMeans
-from threadpoolctl import threadpool_limits
 
 from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
 from mbbench.features import TAAT_KINDS, standardise, taat
 from mbbench.methods.base import ClusteringMethod
 from mbbench.methods.constraints import Interval, OfType, Options
+from mbbench.methods.kmeans import single_thread_kmeans
 
 
 def kmeans_labels(
@@ -33,10 +32,8 @@ def kmeans_labels(
     fit_rows = features
     if features.shape[0] > max_fit_samples:
         fit_rows = features[rng.choice(features.shape[0], max_fit_samples, replace=False)]
-    model = KMeans(n_clusters, n_init=n_init, random_state=int(rng.integers(2**31 - 1)))
-    with threadpool_limits(limits=1, user_api="openmp"):
-        model.fit(fit_rows)
-        return model.predict(features)
+    return single_thread_kmeans(fit_rows, n_clusters, n_init, int(rng.integers(2**31 - 1)),
+                                rows=features)
 
 
 class _KMeansBaseline(ClusteringMethod):

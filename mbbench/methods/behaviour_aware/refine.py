@@ -47,13 +47,12 @@ import numpy as np
 import torch
 from scipy.cluster.hierarchy import fcluster, linkage
 from scipy.spatial.distance import squareform
-from sklearn.cluster import KMeans
 from sklearn.metrics import adjusted_rand_score
-from threadpoolctl import threadpool_limits
 
 from mbbench.data import Trajectories
 from mbbench.features import taat
 from mbbench.methods.cluster_policies import ClusterPolicies, StepSample
+from mbbench.methods.kmeans import single_thread_kmeans
 
 _NEVER = 1e6  # a divergence no merge threshold reaches
 
@@ -236,11 +235,8 @@ class Refinement:
                                self.settings.learning_rate)
 
     def _two_way_taat(self, members: np.ndarray) -> np.ndarray:
-        """0/1: a two-way k-means of the members' TAATs (one OpenMP thread, so the labels do
-        not depend on the machine)."""
-        model = KMeans(2, n_init=4, random_state=int(self.rng.integers(2**31 - 1)))
-        with threadpool_limits(limits=1, user_api="openmp"):
-            return model.fit_predict(self.taat[members])
+        """0/1: a two-way k-means of the members' TAATs."""
+        return single_thread_kmeans(self.taat[members], 2, 4, int(self.rng.integers(2**31 - 1)))
 
 
 def _unit_parents(units: np.ndarray, parent: np.ndarray) -> np.ndarray:
