@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
 from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.methods import make_method
-from mbbench.methods.cluster_policies import repair_empty
+from mbbench.methods.cluster_policies import ClusterPolicies, StepSample, repair_empty
 from mbbench.metrics import adjusted_rand_index
 
 
@@ -60,3 +61,15 @@ def test_an_empty_cluster_takes_the_worst_explained_trajectory():
                     [-2.0, -9.0, -9.0]])
     labels = repair_empty(np.array([0, 1, 0, 0]), fit, 3)
     assert labels.tolist() == [0, 1, 0, 2]  # trajectory 3 (own fit -2) was worst in cluster 0
+
+
+def test_restricted_trajectory_fit_matches_the_full_one_where_allowed():
+    data = mirrored_behaviours()
+    sample = StepSample.of(data, 8, np.random.default_rng(0))
+    generator = torch.Generator().manual_seed(0)
+    policies = ClusterPolicies(3, sample, 16, generator, 1e-3)
+    policies.fit(np.arange(data.n_episodes) % 3, 20, 32, generator)
+    allowed = np.random.default_rng(1).random((data.n_episodes, 3)) < 0.4
+    restricted = policies.trajectory_fit(allowed)
+    assert np.all(np.isneginf(restricted[~allowed]))
+    np.testing.assert_allclose(restricted[allowed], policies.trajectory_fit()[allowed], rtol=1e-5)

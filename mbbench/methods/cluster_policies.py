@@ -105,12 +105,28 @@ class ClusterPolicies:
             self.optimiser.step()
 
     @torch.no_grad()
-    def trajectory_fit(self, chunk: int = 32_768) -> np.ndarray:
-        """[E, M] mean log-density of every trajectory's sampled actions under every policy."""
+    def trajectory_fit(self, allowed: np.ndarray | None = None, chunk: int = 32_768
+                       ) -> np.ndarray:
+        """[E, M] mean log-density of every trajectory's sampled actions under every policy;
+        with ``allowed`` ([E, M] bool) only where allowed (-inf elsewhere), member by member,
+        so a split proposal or a held-out test pays for the scores it reads, not for all."""
         states, actions = self.sample.states, self.sample.actions
-        parts = [self._log_prob(states[i:i + chunk], actions[i:i + chunk]).T
-                 for i in range(0, states.shape[0], chunk)]
-        return self.sample.trajectory_means(torch.cat(parts).numpy().astype(np.float64))
+        if allowed is None:
+            parts = [self._log_prob(states[i:i + chunk], actions[i:i + chunk]).T
+                     for i in range(0, states.shape[0], chunk)]
+            return self.sample.trajectory_means(torch.cat(parts).numpy().astype(np.float64))
+        fit = np.full(allowed.shape, -np.inf)
+        lengths = np.diff(self.sample.starts)
+        row_allowed = allowed[self.sample.owner]
+        for m in np.flatnonzero(allowed.any(axis=0)):
+            rows = torch.from_numpy(np.flatnonzero(row_allowed[:, m]))
+            z = (actions[rows] - self.mean.member(m, states[rows])) / self.log_std[m].exp()
+            per_row = -0.5 * (z**2 + 2 * self.log_std[m] + _LOG_2PI).sum(-1)
+            sums = np.bincount(self.sample.owner[rows.numpy()],
+                               weights=per_row.numpy().astype(np.float64),
+                               minlength=allowed.shape[0])
+            fit[allowed[:, m], m] = sums[allowed[:, m]] / lengths[allowed[:, m]]
+        return fit
 
 
 def repair_empty(labels: np.ndarray, fit: np.ndarray, k: int) -> np.ndarray:

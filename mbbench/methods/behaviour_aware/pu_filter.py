@@ -57,6 +57,15 @@ class EnsembleMLP(torch.nn.Module):
                 x = torch.relu(x)
         return x.squeeze(-1) if self.out_dim == 1 else x
 
+    def member(self, m: int, x: torch.Tensor) -> torch.Tensor:
+        """[B, in] -> [B, out_dim]: member ``m`` alone (scoring rows that only one member
+        needs costs one member's work, not ``n_members``')."""
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            x = torch.addmm(b[m], x, w[m])
+            if i < len(self.weights) - 1:
+                x = torch.relu(x)
+        return x
+
 
 @dataclass
 class SeedSamples:

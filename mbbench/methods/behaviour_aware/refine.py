@@ -129,9 +129,7 @@ class Refinement:
             policies.start_from(*start)
         for _ in range(self.settings.pg_rounds):
             policies.fit(labels, self.settings.steps, self.settings.batch_size, self.generator)
-            fit = policies.trajectory_fit()
-            if allowed is not None:
-                fit = np.where(allowed, fit, -np.inf)
+            fit = policies.trajectory_fit(allowed)
             moved = np.argmax(fit, axis=1)
             if np.array_equal(moved, labels):
                 break
@@ -195,7 +193,7 @@ class Refinement:
         n_units = int(units.max()) + 1
         if n_units == parent.max() + 1:  # nothing proposed
             return parent[units]
-        divergence = self.held_out_divergence(units, n_units)
+        divergence = self.held_out_divergence(units, n_units, siblings_only=parent)
         cluster = parent.copy()
         next_cluster = int(parent.max()) + 1
         decisions = []
@@ -214,13 +212,19 @@ class Refinement:
         return _compact(cluster[units])
 
     # ------------------------------------------------------------------ the evidence
-    def held_out_divergence(self, units: np.ndarray, n_units: int) -> np.ndarray:
-        """[U, U] symmetric divergence (0 on the diagonal), see the module docstring."""
+    def held_out_divergence(self, units: np.ndarray, n_units: int,
+                            siblings_only: np.ndarray | None = None) -> np.ndarray:
+        """[U, U] symmetric divergence (0 on the diagonal), see the module docstring. With
+        ``siblings_only`` (the parent of each unit) only units of one parent are compared
+        (a split's two halves), and the other pairs are +inf."""
         test = self.rng.random(units.size) < 0.5
         policies = self._policies(n_units)
         policies.fit(np.where(test, -1, units), self.settings.test_steps,
                      self.settings.batch_size, self.generator)
-        fit = policies.trajectory_fit() / self.sample.actions.shape[1]
+        read = np.broadcast_to(test[:, None], (units.size, n_units))
+        if siblings_only is not None:
+            read = read & (siblings_only[None, :] == siblings_only[units][:, None])
+        fit = policies.trajectory_fit(read) / self.sample.actions.shape[1]
         gap = np.zeros((n_units, n_units))
         for unit in range(n_units):
             held = test & (units == unit)
