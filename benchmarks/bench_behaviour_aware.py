@@ -7,9 +7,9 @@
    step scored, a fresh classifier every round); baseline: kmeans-taat in the same run.
 3. pg-kmeans (given K) on the same data, as a ratio to behaviour-aware's time in the same run
    (target: <= 5 minutes per standard dataset).
-4. behaviour-aware-refined: the same extraction plus the refinement; the refinement's added
-   time as a share of behaviour-aware's in the same run (target: <= 50%), and its peak memory
-   (target: < 4 GB extra on Humanoid).
+4. behaviour-aware-refined: the same extraction plus the refinement; the refinement alone,
+   timed on the extraction's labels, as a share of behaviour-aware's time in the same run
+   (target: <= 50%), and the whole method's peak memory (target: < 4 GB extra on Humanoid).
 
 Run: python benchmarks/bench_behaviour_aware.py [--episodes-per-behaviour 1000] [--skip-off]
      [--dataset ID]   (a local dataset instead of the toy, e.g. mbbench/humanoid/standard-mixed-v0)
@@ -23,8 +23,9 @@ import time
 import numpy as np
 
 from mbbench import catalog
-from mbbench.benchmark.evaluate import evaluate
+from mbbench.benchmark.evaluate import evaluate, measure
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
+from mbbench.methods import make_method
 from mbbench.methods.behaviour_aware import seed_set as seed_module
 
 
@@ -53,10 +54,12 @@ def bench_full(data, skip_off: bool) -> None:
     settings = [("shortcuts on", {})]
     if not skip_off:
         settings.append(("shortcuts off", {"steps_per_trajectory": 0, "warm_start": False}))
-    reference = None
+    reference = extracted = None
     for label, params in settings:
-        row = evaluate("behaviour-aware", data, params=params)
-        reference = reference or row
+        outcome = measure("behaviour-aware", data, params=params)
+        row = outcome.row
+        if reference is None:
+            reference, extracted = row, outcome.labels
         print(f"  behaviour-aware, {label:<13} ARI {row.ari:.3f}  K {row.k_estimated}  "
               f"{row.time_s:7.1f} s ({row.time_s / base.time_s:.0f}x kmeans-taat)  "
               f"peak +{row.peak_memory_mb:.0f} MB")
@@ -65,9 +68,13 @@ def bench_full(data, skip_off: bool) -> None:
           f"({row.time_s / reference.time_s:.2f}x behaviour-aware)  "
           f"peak +{row.peak_memory_mb:.0f} MB")
     row = evaluate("behaviour-aware-refined", data)
-    added = row.time_s - reference.time_s
+    # the refinement alone, on the extraction's labels above (the refined method's extraction
+    # is the same): its added time exactly, without the extraction's run-to-run jitter
+    start = time.perf_counter()
+    make_method("behaviour-aware-refined").refine(data, extracted, seed=0)
+    added = time.perf_counter() - start
     print(f"  behaviour-aware-refined   ARI {row.ari:.3f}  K {row.k_estimated}  "
-          f"{row.time_s:7.1f} s (refinement +{added:.1f} s = "
+          f"{row.time_s:7.1f} s (refinement alone +{added:.1f} s = "
           f"{added / reference.time_s:.0%} of behaviour-aware)  "
           f"peak +{row.peak_memory_mb:.0f} MB")
 

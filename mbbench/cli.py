@@ -181,7 +181,7 @@ def _cmd_analyze(args: argparse.Namespace) -> None:
 
         algos = [a.strip() for a in args.algos.split(",") if a.strip()]
         frame = uni_vs_multi(datasets, algos, args.out, list(range(args.seeds)), args.budget,
-                             args.workers)
+                             args.workers, policies=args.results[0] if args.results else None)
         final = frame[frame["step"] == frame["step"].max()]
         print(final.groupby(["task", "algorithm", "tier", "behaviour"])["score"].mean()
               .round(3).to_string())
@@ -343,7 +343,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results", nargs="*",
                    help="paper: results files whose stored labels colour the t-SNE panels "
                         "(no value: leaderboard/results/*); robustness: the store for its rows "
-                        "(default OUT/robustness.jsonl)")
+                        "(default OUT/robustness.jsonl); uni-vs-multi: the store whose policies "
+                        "it reuses, e.g. a downstream run's (default OUT/policies.jsonl)")
     p.add_argument("--actions-per-behaviour", type=int, default=5000,
                    help="sampled actions per behaviour for Table 2 (paper: 5,000)")
     p.add_argument("--pair-actions", type=int, default=2000,

@@ -86,6 +86,28 @@ def test_uni_vs_multi_trains_each_behaviour_and_their_union_once(tmp_path, monke
     assert (tmp_path / "uni-vs-multi-toy.png").stat().st_size > 1000
 
 
+def test_uni_vs_multi_reuses_a_downstream_stores_behaviour_policies(tmp_path, monkeypatch):
+    from mbbench.analyze import uni_vs_multi as module
+    from mbbench.benchmark import downstream
+
+    monkeypatch.setitem(downstream.BUDGETS, "tiny", {"steps": 20, "eval_every": 10,
+                                                     "eval_episodes": 2, "curve_episodes": 2})
+    store = tmp_path / "downstream.jsonl"
+    downstream.run_downstream(["oracle"], ["toy-tiered"], ["bc"], budget="tiny", results=store,
+                              progress=False, report=lambda line: None)
+    trained = []
+    train = downstream.train_and_evaluate
+
+    def counting(task, data, rows, spec, seed, report=None, resume_path=None):
+        trained.append(rows.size)
+        return train(task, data, rows, spec, seed, resume_path=resume_path)
+
+    monkeypatch.setattr(downstream, "train_and_evaluate", counting)
+    module.uni_vs_multi(["toy-tiered"], ["bc"], tmp_path / "out", budget="tiny",
+                        report=lambda line: None, policies=store)
+    assert len(trained) == 3  # the tiers' unions only: the oracle trained every behaviour
+
+
 def test_sweep_points_are_datasets_derived_from_the_episodes(toy):
     from mbbench import catalog
     from mbbench.generate.derive import parse_point

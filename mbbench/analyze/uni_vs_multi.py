@@ -36,11 +36,16 @@ def tier_pairs(metadata: dict) -> dict[str, list[int]]:
 
 def uni_vs_multi(datasets: Sequence[str], algorithms: Sequence[str], out: str | Path,
                  seeds: Sequence[int] = (0,), budget: str = "standard", workers: int = 1,
-                 report: Callable[[str], None] = print) -> pd.DataFrame:
+                 report: Callable[[str], None] = print,
+                 policies: str | Path | None = None) -> pd.DataFrame:
     """Train every (tier, uni behaviour or their union, algorithm, seed) policy; write
-    ``uni-vs-multi.csv`` and one figure per dataset to ``out``; return the curves."""
+    ``uni-vs-multi.csv`` and one figure per dataset to ``out``; return the curves.
+
+    ``policies``: the results store whose policies to reuse and add to (default
+    ``out/policies.jsonl``). A downstream run's store already holds every behaviour's policy
+    (the oracle's clusters), so only the unions are then trained."""
     out = Path(out)
-    store = PolicyStore(out / "policies.jsonl")
+    store = PolicyStore(policies if policies is not None else out / "policies.jsonl")
     jobs, meta = {}, []
     for dataset in datasets:
         data = catalog.load_dataset(dataset)
