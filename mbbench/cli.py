@@ -192,7 +192,10 @@ def _cmd_analyze(args: argparse.Namespace) -> None:
     target = analyze_paper(datasets, args.out,
                            _results_files(args.results) if args.results is not None else [],
                            per_behaviour=args.actions_per_behaviour,
-                           pair_actions=args.pair_actions, runs=args.runs, z=args.z)
+                           pair_actions=args.pair_actions, runs=args.runs, z=args.z,
+                           command=" ".join(["mbbench analyze paper --dataset", ",".join(datasets),
+                                             *(["--results", *args.results]
+                                               if args.results is not None else [])]))
     print(f"wrote {target}")
 
 

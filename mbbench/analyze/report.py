@@ -41,8 +41,10 @@ SCORES = ("silhouette", "calinski_harabasz", "davies_bouldin")
 
 def analyze_paper(datasets: Sequence[str], out: str | Path, results: Sequence[str | Path] = (),
                   per_behaviour: int = 5000, pair_actions: int = 2000, runs: int = 100,
-                  z: int = 20_000, report: Callable[[str], None] = print) -> Path:
-    """Run every analysis on every dataset; write the CSVs, figures and README to ``out``."""
+                  z: int = 20_000, report: Callable[[str], None] = print,
+                  command: str = "mbbench analyze paper") -> Path:
+    """Run every analysis on every dataset; write the CSVs, figures and README to ``out``
+    (``command``: the command line the README names as its source)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tables: dict[str, list[pd.DataFrame]] = {k: [] for k in ("separation", "observation1",
@@ -69,7 +71,7 @@ def analyze_paper(datasets: Sequence[str], out: str | Path, results: Sequence[st
     _curves_figure(frames["mcs"], "g", "success_rate", "g (trajectories per subset)",
                    "share of searches finding one behaviour", out / "mcs.png")
     target = out / "README.md"
-    write_text_atomic(target, _readme(frames, per_behaviour, pair_actions, runs, z))
+    write_text_atomic(target, _readme(frames, per_behaviour, pair_actions, runs, z, command))
     return target
 
 
@@ -141,12 +143,55 @@ def _tsne_figure(data: Trajectories, labelled: dict[str, np.ndarray], path: Path
     save_figure(fig, path)
 
 
+def _span(values: pd.Series) -> str:
+    low, high = int(values.min()), int(values.max())
+    return f"{low:,}" if low == high else f"{low:,}-{high:,}"
+
+
+def _findings(frames: dict[str, pd.DataFrame]) -> dict[str, str]:
+    """One sentence per analysis, computed from its table (so a rerun cannot leave a stale
+    claim behind)."""
+    wide = frames["separation"].pivot(index="task", columns="feature")
+    n = len(wide)
+    wins = {"silhouette": int((wide["silhouette"]["TAAT"] > wide["silhouette"]["action"]).sum()),
+            "Davies-Bouldin": int((wide["davies_bouldin"]["TAAT"]
+                                   < wide["davies_bouldin"]["action"]).sum()),
+            "Calinski-Harabasz": int((wide["calinski_harabasz"]["TAAT"]
+                                      > wide["calinski_harabasz"]["action"]).sum())}
+    points = frames["separation"].pivot(index="task", columns="feature", values="points")
+    actions, taats = points["action"], points["TAAT"]
+    obs = frames["observation1"]
+    low = obs[obs["percentile"] == obs["percentile"].min()].set_index("task")["ratio"]
+    wlln = frames["wlln"].sort_values("window").groupby("task")["mean_distance"]
+    fall = wlln.last() / wlln.first()
+    mcs = frames["mcs"]
+    safe = mcs[mcs["success_rate"] >= 0.9].groupby("task")["g"].max()
+    return {
+        "table2": (f"TAAT separates the behaviours better than single actions on silhouette in "
+                   f"{wins['silhouette']} of {n} tasks and on Davies-Bouldin in "
+                   f"{wins['Davies-Bouldin']} of {n}; on Calinski-Harabasz in "
+                   f"{wins['Calinski-Harabasz']} of {n}, a score that grows with the number of "
+                   f"points, which favours the {_span(actions)} sampled actions over the "
+                   f"{_span(taats)} TAATs of a dataset."),
+        "observation1": (f"At the lowest percentile the ratio is {low.min():.2f}-{low.max():.2f} "
+                         f"(lowest: {low.idxmin()}, highest: {low.idxmax()}), below 1 on "
+                         f"{int((low < 1).sum())} of {len(low)} tasks."),
+        "wlln": (f"From one step to the longest window the distance falls to "
+                 f"{fall.min():.0%}-{fall.max():.0%} of its one-step value "
+                 f"({int((fall < 1).sum())} of {len(fall)} tasks fall)."),
+        "mcs": ("The largest g at which at least 90% of the searches find one behaviour: "
+                + ", ".join(f"{task} {int(g)}" for task, g in safe.items())
+                + " (behaviour-aware searches with g = 6 and 50 times the subsets)."),
+    }
+
+
 def _readme(frames: dict[str, pd.DataFrame], per_behaviour: int, pair_actions: int,
-            runs: int, z: int) -> str:
+            runs: int, z: int, command: str) -> str:
     separation = frames["separation"]
+    findings = _findings(frames)
     lines = ["# The paper's analyses on our datasets", "",
-             "Made by `mbbench analyze paper` (see `mbbench/analyze/paper.py` for the "
-             "definitions). The tables behind every figure are the CSVs beside this page.", "",
+             f"Made by `{command}` (see `mbbench/analyze/paper.py` for the definitions). The "
+             "tables behind every figure are the CSVs beside this page.", "",
              "## Table 2: clustering trend of single actions and of TAAT", "",
              f"True labels scored on {per_behaviour:,} sampled actions per behaviour and on "
              "every trajectory's TAAT. Each cell: ours (paper's, where the task is in the "
@@ -165,18 +210,19 @@ def _readme(frames: dict[str, pd.DataFrame], per_behaviour: int, pair_actions: i
                 cells.append(f"{ours:.3f}{theirs}" if score != "calinski_harabasz"
                              else f"{ours:,.0f}{theirs}")
         lines.append(f"| {task} | " + " | ".join(cells) + " |")
-    lines += ["", "## Observation 1", "",
+    lines += ["", findings["table2"], "", "## Observation 1", "",
               f"Mean of the lowest p% of pairwise distances between {pair_actions:,} sampled "
               "actions per behaviour, within a behaviour (delta_same) over between two "
               "(delta_diff): below 1 at small p means each behaviour has its own dense region "
-              "of the action space.", "", "![Observation 1](observation1.png)", "",
+              "of the action space.", "", findings["observation1"], "",
+              "![Observation 1](observation1.png)", "",
               "## TAAT and trajectory length (WLLN)", "",
               "Mean distance of the mean action of L consecutive steps to its behaviour's mean "
-              "action.", "", "![WLLN](wlln.png)", "",
+              "action.", "", findings["wlln"], "", "![WLLN](wlln.png)", "",
               "## Monte-Carlo search success against g", "",
               f"Share of {runs} searches (z = {z:,} subsets each; the method itself uses 10^6) "
               "whose most compact g-subset of TAATs holds one behaviour only.", "",
-              "![MCS success](mcs.png)", "",
+              findings["mcs"], "", "![MCS success](mcs.png)", "",
               "## TAAT embeddings", "",
               "`tsne-<task>.png`: a t-SNE of every trajectory's TAAT coloured by the true label "
               "and by each method's labels (seed 0, from the results stores).", ""]
