@@ -59,20 +59,32 @@ def test_the_command_writes_every_table_and_figure(tmp_path):
     assert "| toy | " in (out / "README.md").read_text()
 
 
-def test_uni_vs_multi_trains_each_behaviour_and_their_union_once(tmp_path, monkeypatch):
-    from mbbench.analyze import uni_vs_multi as module
+@pytest.fixture
+def tiny_training(monkeypatch):
+    """A 20-step budget, and the sizes of the training sets of the policies actually trained
+    from the moment ``start()`` is called (workers=1 trains in this process)."""
     from mbbench.benchmark import downstream
 
-    calls = []
+    monkeypatch.setitem(downstream.BUDGETS, "tiny", {"steps": 20, "eval_every": 10,
+                                                     "eval_episodes": 2, "curve_episodes": 2})
+    calls: list[int] = []
     train = downstream.train_and_evaluate
 
     def counting(task, data, rows, spec, seed, report=None, resume_path=None):
         calls.append(rows.size)
         return train(task, data, rows, spec, seed, resume_path=resume_path)
 
-    monkeypatch.setattr(downstream, "train_and_evaluate", counting)
-    monkeypatch.setitem(downstream.BUDGETS, "tiny", {"steps": 20, "eval_every": 10,
-                                                     "eval_episodes": 2, "curve_episodes": 2})
+    def start() -> list[int]:
+        monkeypatch.setattr(downstream, "train_and_evaluate", counting)
+        return calls
+
+    return start
+
+
+def test_uni_vs_multi_trains_each_behaviour_and_their_union_once(tmp_path, tiny_training):
+    from mbbench.analyze import uni_vs_multi as module
+
+    calls = tiny_training()
     frame = module.uni_vs_multi(["toy-tiered"], ["bc"], tmp_path, budget="tiny",
                                 report=lambda line: None)
     assert len(calls) == 9  # 3 tiers x (2 behaviours + their union)
@@ -86,23 +98,14 @@ def test_uni_vs_multi_trains_each_behaviour_and_their_union_once(tmp_path, monke
     assert (tmp_path / "uni-vs-multi-toy.png").stat().st_size > 1000
 
 
-def test_uni_vs_multi_reuses_a_downstream_stores_behaviour_policies(tmp_path, monkeypatch):
+def test_uni_vs_multi_reuses_a_downstream_stores_behaviour_policies(tmp_path, tiny_training):
     from mbbench.analyze import uni_vs_multi as module
     from mbbench.benchmark import downstream
 
-    monkeypatch.setitem(downstream.BUDGETS, "tiny", {"steps": 20, "eval_every": 10,
-                                                     "eval_episodes": 2, "curve_episodes": 2})
     store = tmp_path / "downstream.jsonl"
     downstream.run_downstream(["oracle"], ["toy-tiered"], ["bc"], budget="tiny", results=store,
                               progress=False, report=lambda line: None)
-    trained = []
-    train = downstream.train_and_evaluate
-
-    def counting(task, data, rows, spec, seed, report=None, resume_path=None):
-        trained.append(rows.size)
-        return train(task, data, rows, spec, seed, resume_path=resume_path)
-
-    monkeypatch.setattr(downstream, "train_and_evaluate", counting)
+    trained = tiny_training()
     module.uni_vs_multi(["toy-tiered"], ["bc"], tmp_path / "out", budget="tiny",
                         report=lambda line: None, policies=store)
     assert len(trained) == 3  # the tiers' unions only: the oracle trained every behaviour
