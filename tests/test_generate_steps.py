@@ -387,3 +387,22 @@ def test_a_reselection_replaces_the_tasks_policies_in_the_zoo(tmp_path):
     assert files == ["hopper-ppo-seed0-step10.json", "hopper-ppo-seed0-step10.pt",
                      "hopper-ppo-seed1-step30.json", "hopper-ppo-seed1-step30.pt"]
     assert [p["step"] for p in read_zoo(zoo)["policies"]] == [10, 30]
+
+
+@pytest.mark.slow
+def test_a_lengthened_recipe_continues_the_finished_training(tmp_path, override_recipe):
+    """A recipe whose budget grew (Hammer: 240k -> 1M) goes on from the short run's resume
+    files instead of reusing it; a budget shorter than the training is refused."""
+    from mbbench.generate.train import TrainJob, train_seed
+
+    override_recipe("hopper", "smoke", eval_episodes=1, train_steps=2048)
+    short = train_seed(TrainJob("hopper", "smoke", 0, str(tmp_path)))
+    assert short["done"] and short["checkpoints"][-1]["step"] == 2048
+    override_recipe("hopper", "smoke", eval_episodes=1, train_steps=4096)
+    longer = train_seed(TrainJob("hopper", "smoke", 0, str(tmp_path)))
+    assert longer["done"] and longer["resumed_at"] == [2048]
+    assert longer["checkpoints"][:len(short["checkpoints"])] == short["checkpoints"]
+    assert longer["checkpoints"][-1]["step"] == 4096 and longer["train_steps"] == 4096
+    override_recipe("hopper", "smoke", eval_episodes=1, train_steps=1024)
+    with pytest.raises(MbbenchError, match="trained for 4,096 steps, but the recipe asks for 1,"):
+        train_seed(TrainJob("hopper", "smoke", 0, str(tmp_path)))

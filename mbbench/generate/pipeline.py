@@ -141,9 +141,11 @@ def _select(gen: Generation, task: str, report) -> dict:
     for seed in range(recipe.n_seeds):
         directory = gen.folder(task) / "train" / f"seed-{seed}"
         record = read_progress(directory)
-        if record is None or not record.get("done"):
-            raise MbbenchError(f"{task}: seed {seed} has not finished training ({directory}); "
-                               "run `--stage train` first")
+        if (record is None or not record.get("done")
+                or record.get("train_steps", recipe.train_steps) < recipe.train_steps):
+            raise MbbenchError(f"{task}: seed {seed} has not finished training the recipe's "
+                               f"{recipe.train_steps:,} steps ({directory}); run `--stage "
+                               "train` first")
         checkpoints += [Checkpoint(seed, c["step"], c["return_mean"], c["return_std"],
                                    str(directory / c["weights"]), c["sha256"])
                         for c in record["checkpoints"]]

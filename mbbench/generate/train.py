@@ -74,10 +74,12 @@ def train_seed(job: TrainJob) -> dict[str, Any]:
     torch.set_num_threads(1)  # small MLPs: one thread is fastest and workers do not fight
     directory = Path(job.directory)
     record = read_progress(directory)
-    if record is not None and record.get("done"):
-        return record
     task = get_task(job.task)
     recipe = task.recipe(job.preset)
+    if record is not None:
+        record = _extend_or_reuse(record, recipe.train_steps, directory)
+        if record.get("done"):
+            return record
     if record is None:
         record = {"task": task.name, "preset": job.preset, "seed": job.seed,
                   "algorithm": recipe.algorithm, "env_id": task.env_id,
@@ -97,6 +99,21 @@ def train_seed(job: TrainJob) -> dict[str, Any]:
     finally:
         checkpointer.close()
         env.close()
+    return record
+
+
+def _extend_or_reuse(record: dict[str, Any], train_steps: int, directory: Path
+                     ) -> dict[str, Any]:
+    """A finished record of a shorter budget is reopened, so the recipe's longer budget
+    continues from its last resume files (Hammer's 240k steps went on to 1M): before, ``done``
+    alone counted and a lengthened recipe silently reused the short training. A record longer
+    than the recipe is refused: its checkpoints beyond the budget would enter the selection."""
+    trained = int(record.get("train_steps", train_steps))
+    if trained > train_steps:
+        raise MbbenchError(f"{directory}: trained for {trained:,} steps, but the recipe asks "
+                           f"for {train_steps:,}; move the folder away to train afresh")
+    if trained < train_steps:
+        record = {**record, "train_steps": train_steps, "done": False}
     return record
 
 
