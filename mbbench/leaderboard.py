@@ -37,6 +37,8 @@ METHOD_ORDER = ("kmeans-actions", "kmeans-transitions", "kmeans-taat", "pg-kmean
                 "behaviour-aware-refined")
 DOMAIN_ORDER = ("locomotion", "hand", "toy", "other")
 FIGURE_NAME = "ari.png"
+#: where ``mbbench analyze`` writes by default, relative to the board
+ANALYSES_FOLDER = "analyses"
 
 #: The paper's Table 1 (ARI), columns: KM+a, KM+(s,a,s',r), KM+TAAT, DBSCAN+TAAT, ours,
 #: ours on imbalanced, ours on noisy.
@@ -278,12 +280,24 @@ def _stale_table(stale: Sequence[ResultRow]) -> list[str]:
                   [[name, str(n)] for name, n in sorted(counts.items())])
 
 
+def _analyses_section(analyses: Sequence[tuple[str, str]]) -> list[str]:
+    """Links to the ``mbbench analyze`` outputs beside the board: (path relative to the
+    page, what it shows)."""
+    if not analyses:
+        return []
+    return (["## Analyses", "", "Made by `mbbench analyze paper|uni-vs-multi|robustness` (each "
+             "command is on its page and in the README's Analyses section).", ""]
+            + [f"* [{title}]({path})" for path, title in analyses] + [""])
+
+
 def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
                     sources: Sequence[str] = (), note: str | None = None,
-                    manifest: dict[str, dict[str, Any]] | None = None) -> str:
+                    manifest: dict[str, dict[str, Any]] | None = None,
+                    analyses: Sequence[tuple[str, str]] = ()) -> str:
     """The leaderboard page for ``rows`` (use :func:`latest_rows` first). With the datasets
     ``manifest``, rows measured on an older version of a dataset are listed as stale and kept
-    out of every table and average, and the page opens with each dataset's tier status."""
+    out of every table and average, and the page opens with each dataset's tier status.
+    ``analyses``: (path relative to the page, title) of the analysis outputs to link."""
     rows, stale = split_stale(rows, manifest or {})
     downstream = [r for r in rows if r.kind == "downstream"]
     rows = [r for r in rows if r.kind == "clustering"]
@@ -334,6 +348,7 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
         if figure:
             lines += [f"![Score against gradient steps]({CURVES_FIGURE})", "",
                       f"![Uni* score against ARI]({SCATTER_FIGURE})", ""]
+    lines += _analyses_section(analyses)
     if stale:
         lines += ["## Stale rows", "",
                   f"{len(stale)} rows were measured on an older version of their dataset; they "
@@ -378,6 +393,21 @@ def render_figure(rows: Sequence[ResultRow], path: str | Path) -> Path:
     return save_figure(fig, path)
 
 
+def _analysis_files(out_dir: Path) -> list[tuple[str, str]]:
+    """(path relative to the board, title) of the analysis outputs under ``out_dir/analyses``
+    worth a link: the paper analyses' page, the uni-vs-multi and robustness figures."""
+    folder = out_dir / ANALYSES_FOLDER
+    found = [(folder / "README.md", "The paper's analyses on our datasets (Table 2 beside the "
+                                    "paper's, Observation 1, WLLN, MCS success against g, "
+                                    "t-SNE)")]
+    found += [(path, f"Uni vs multi (appendix A): {path.stem.removeprefix('uni-vs-multi-')}")
+              for path in sorted(folder.glob("uni-vs-multi-*.png"))]
+    found += [(path, f"Robustness: {path.stem.removeprefix('robustness-')}")
+              for path in sorted(folder.glob("robustness-*.png"))]
+    return [(path.relative_to(out_dir).as_posix(), title) for path, title in found
+            if path.is_file()]
+
+
 def publish(results: Sequence[str | Path], out_dir: str | Path, note: str | None = None,
             manifest_path: str | Path | None = None) -> Path:
     """Write ``out_dir/README.md`` and its figure from the given results files (rows on an
@@ -395,7 +425,7 @@ def publish(results: Sequence[str | Path], out_dir: str | Path, note: str | None
             render_score_vs_ari(downstream, current, out_dir / SCATTER_FIGURE)
     text = render_markdown(rows, FIGURE_NAME if has_ok else None,
                            sources=[Path(p).name for p in results], note=note,
-                           manifest=entries)
+                           manifest=entries, analyses=_analysis_files(out_dir))
     target = out_dir / "README.md"
     write_text_atomic(target, text + "\n")
     return target

@@ -76,6 +76,19 @@ def test_cli_leaderboard_writes_markdown_and_figure(results, tmp_path, capsys):
     assert (out / "ari.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_the_board_links_the_analyses_beside_it(results, tmp_path):
+    out = tmp_path / "board"
+    assert main(["leaderboard", "--results", str(results), "--out", str(out)]) == 0
+    assert "## Analyses" not in (out / "README.md").read_text()  # none written yet
+    (out / "analyses").mkdir()
+    (out / "analyses" / "README.md").write_text("# analyses\n")
+    (out / "analyses" / "uni-vs-multi-hopper.png").write_bytes(b"png")
+    assert main(["leaderboard", "--results", str(results), "--out", str(out)]) == 0
+    text = (out / "README.md").read_text()
+    assert "## Analyses" in text and "](analyses/README.md)" in text
+    assert "* [Uni vs multi (appendix A): hopper](analyses/uni-vs-multi-hopper.png)" in text
+
+
 def test_leaderboard_errors(tmp_path):
     with pytest.raises(MbbenchError, match="no such results file"):
         load_rows([tmp_path / "missing.jsonl"])
