@@ -49,7 +49,8 @@ def main() -> None:
             ours, theirs = scores["torch"], scores["d3rlpy"]
             agree = abs(ours.mean() - theirs.mean()) <= max(ours.std(), theirs.std())
             print(f"{algorithm:<8} {name:<22} {ours.mean():7.3f} +- {ours.std():5.3f} "
-                  f"{theirs.mean():7.3f} +- {theirs.std():5.3f}  {'yes' if agree else 'no'}",
+                  f"{theirs.mean():7.3f} +- {theirs.std():5.3f}  {'yes' if agree else 'no':<5} "
+                  f"per seed {np.round(ours, 3).tolist()} / {np.round(theirs, 3).tolist()}",
                   flush=True)
 
 

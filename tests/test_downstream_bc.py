@@ -106,3 +106,15 @@ def test_clusters_skip_the_tiny_ones_and_uni_offline_picks_the_best_in_the_data(
                                                                             tiered.labels)[0]]
     with pytest.raises(MbbenchError, match="7 labels"):
         clusters(tiered, np.zeros(7, dtype=int))
+
+
+def test_the_d3rlpy_crr_acts_by_its_actors_mean(tiered):
+    """Deterministic evaluation on both backends: d3rlpy's own CRR predict draws among sampled
+    actions by the critic (two calls differ); the backend plays tanh of the actor's mean."""
+    pytest.importorskip("d3rlpy")
+    from mbbench.downstream.d3rlpy_backend import train_d3rlpy
+
+    act = train_d3rlpy("crr", tiered, None, 20, 0)
+    obs = tiered.observations[:32].astype(np.float32)
+    np.testing.assert_array_equal(act(obs), act(obs))
+    assert np.all(np.abs(act(obs)) < 1.0)

@@ -69,6 +69,8 @@ def train_d3rlpy(algorithm: str, data: Trajectories, rows: np.ndarray | None, st
     dataset = mdp_dataset(data, rows)
 
     def predict(obs: np.ndarray) -> np.ndarray:
+        if algorithm == "crr":
+            return _crr_mean_action(algo, obs)
         return algo.predict(np.asarray(obs, dtype=np.float32))
 
     done = 0
@@ -80,3 +82,17 @@ def train_d3rlpy(algorithm: str, data: Trajectories, rows: np.ndarray | None, st
         if on_checkpoint is not None and stop in checkpoints:
             on_checkpoint(stop, predict)
     return predict
+
+
+def _crr_mean_action(algo, obs: np.ndarray) -> np.ndarray:
+    """CRR's deterministic action, tanh of its actor's mean (what the torch backend plays).
+    d3rlpy 2.8's ``CRR.predict`` instead samples actions and draws one by a softmax over the
+    critic (``CRRImpl.inner_predict_best_action``): stochastic, against the benchmark's
+    deterministic evaluation, and on Hopper's expert data it scored 0.445 +- 0.135 against
+    the torch backend's 0.785 +- 0.321. Its default config has no scalers to apply here."""
+    import torch
+
+    with torch.no_grad():
+        x = torch.as_tensor(np.asarray(obs, dtype=np.float32))
+        return algo.impl.modules.policy(x).squashed_mu.numpy()
+
