@@ -28,9 +28,11 @@ policy per cluster (:mod:`mbbench.methods.cluster_policies`) answers. A round:
    is at least ``split_divergence``.
 
 Between the two thresholds the extraction's decision stands. Measured with the true labels
-(README, "behaviour-aware-refined"): two behaviours of a standard dataset differ by 0.14-0.89,
-the two halves of one behaviour cut where its policy fits worst by at most 0.07; the toy's
-neighbouring behaviours by 0.07-0.10 (too close to split by this test: TAAT separates them).
+(README, "Finding K exactly"): two behaviours of a standard dataset differ by 0.115-0.89, one
+behaviour cut in two by at most 0.104 on the datasets the thresholds were chosen on, but 0.125
+on Pen -v1's weak behaviour 4 (its trajectories sit in two parts of the state space, and each
+half's policy extrapolates badly to the other's); the toy's neighbouring behaviours by
+0.07-0.10 (too close to split by this test: TAAT separates them).
 
 Rounds repeat until one neither merges nor splits; if ``rounds`` run out first, a last
 reassignment settles the boundaries. Policies learn from, and judge, at most
