@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable, Sequence
+from functools import partial
 
 import numpy as np
 
@@ -68,10 +69,9 @@ def train_d3rlpy(algorithm: str, data: Trajectories, rows: np.ndarray | None, st
     algo = getattr(d3rlpy.algos, ALGORITHMS[algorithm])().create(device="cpu:0")
     dataset = mdp_dataset(data, rows)
 
-    def predict(obs: np.ndarray) -> np.ndarray:
-        if algorithm == "crr":
-            return _crr_mean_action(algo, obs)
-        return algo.predict(np.asarray(obs, dtype=np.float32))
+    # every algorithm acts by d3rlpy's predict but CRR, whose predict is stochastic
+    predict: Act = (partial(_crr_mean_action, algo) if algorithm == "crr"
+                    else lambda obs: algo.predict(np.asarray(obs, dtype=np.float32)))
 
     done = 0
     for stop in sorted({s for s in checkpoints if 0 < s < steps} | {steps}):

@@ -82,8 +82,7 @@ class ClusterPolicies:
 
     def _log_prob(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """[M, B] log-density of ``actions`` ([M, B, A] or [B, A]) given ``states``."""
-        z = (actions - self.mean(states)) / self.log_std.exp()
-        return -0.5 * (z**2 + 2 * self.log_std + _LOG_2PI).sum(-1)
+        return _gaussian_log_density(actions, self.mean(states), self.log_std)
 
     def fit(self, member_of_trajectory: np.ndarray, steps: int, batch_size: int,
             generator: torch.Generator) -> None:
@@ -120,13 +119,21 @@ class ClusterPolicies:
         row_allowed = allowed[self.sample.owner]
         for m in np.flatnonzero(allowed.any(axis=0)):
             rows = torch.from_numpy(np.flatnonzero(row_allowed[:, m]))
-            z = (actions[rows] - self.mean.member(m, states[rows])) / self.log_std[m].exp()
-            per_row = -0.5 * (z**2 + 2 * self.log_std[m] + _LOG_2PI).sum(-1)
+            per_row = _gaussian_log_density(actions[rows], self.mean.member(m, states[rows]),
+                                            self.log_std[m])
             sums = np.bincount(self.sample.owner[rows.numpy()],
                                weights=per_row.numpy().astype(np.float64),
                                minlength=allowed.shape[0])
             fit[allowed[:, m], m] = sums[allowed[:, m]] / lengths[allowed[:, m]]
         return fit
+
+
+def _gaussian_log_density(actions: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor
+                          ) -> torch.Tensor:
+    """Log-density of ``actions`` under N(mean, exp(log_std)^2) per dimension, summed over
+    the last (action) axis."""
+    z = (actions - mean) / log_std.exp()
+    return -0.5 * (z**2 + 2 * log_std + _LOG_2PI).sum(-1)
 
 
 def repair_empty(labels: np.ndarray, fit: np.ndarray, k: int) -> np.ndarray:
