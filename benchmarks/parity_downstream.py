@@ -5,6 +5,7 @@ They agree when the difference of the means is within the larger of the two seed
 
 Run: python benchmarks/parity_downstream.py [--dataset mbbench/hopper/standard-mixed-v1]
      [--steps 5000] [--seeds 3] [--eval-episodes 20] [--algos bc,crr,td3bc,iql]
+     [--data multi,expert]
 (about 30 minutes on one core for the defaults on Hopper).
 """
 
@@ -27,13 +28,17 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument("--algos", default="bc,crr,td3bc,iql")
+    parser.add_argument("--data", default="multi,expert",
+                        help="which training sets: the whole dataset, one expert behaviour")
     args = parser.parse_args()
     data = load_dataset(args.dataset)
     task, scale = dataset_task(data), tier_scale(data)
     expert = next(label for label, p in enumerate(data.metadata["policies"])
                   if p.get("tier") == "expert")
-    sets = {"Multi": np.arange(data.n_transitions),
-            f"behaviour {expert} (expert)": np.flatnonzero(data.broadcast(data.labels) == expert)}
+    known = {"multi": ("Multi", np.arange(data.n_transitions)),
+             "expert": (f"behaviour {expert} (expert)",
+                        np.flatnonzero(data.broadcast(data.labels) == expert))}
+    sets = dict(known[key] for key in args.data.split(","))
     print(f"{args.dataset}: {args.steps} steps, {args.seeds} seeds, "
           f"{args.eval_episodes} evaluation episodes; tier-scale scores")
     print(f"{'algorithm':<8} {'data':<22} {'torch':>15} {'d3rlpy':>15}  agree")

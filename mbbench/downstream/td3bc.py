@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 from torch import nn
@@ -41,50 +42,72 @@ class TD3BCConfig:
     update_actor_interval: int = 2  # actor and target updates every this many steps
 
 
+class TD3BCLearner:
+    """TD3+BC's networks, optimisers and gradient step, apart from the loop that feeds it, so
+    that a test can drive it and d3rlpy's ``TD3PlusBCImpl`` with the same minibatches and
+    compare their weights step by step."""
+
+    def __init__(self, obs_dim: int, act_dim: int, config: TD3BCConfig = TD3BCConfig()):
+        self.config = config
+        self.actor = DeterministicActor(obs_dim, act_dim, config.hidden)
+        self.critics = nn.ModuleList(Critic(obs_dim, act_dim, config.hidden)
+                                     for _ in range(config.n_critics))
+        self.target_actor = copy.deepcopy(self.actor)
+        self.target_critics = copy.deepcopy(self.critics)
+        self.actor_optim = torch.optim.Adam(self.actor.parameters(),
+                                            lr=config.actor_learning_rate)
+        self.critic_optim = torch.optim.Adam(self.critics.parameters(),
+                                             lr=config.critic_learning_rate)
+
+    def state(self) -> dict[str, Any]:
+        """Everything a resumed run must restore, by name."""
+        return {"actor": self.actor, "critics": self.critics,
+                "target_actor": self.target_actor, "target_critics": self.target_critics,
+                "actor_optim": self.actor_optim, "critic_optim": self.critic_optim}
+
+    def update(self, batch: Transitions, step: int, generator: torch.Generator) -> torch.Tensor:
+        """Gradient step ``step`` (counted from 1) on ``batch``; the target noise comes from
+        ``generator``. Returns the critic loss."""
+        config = self.config
+        with torch.no_grad():
+            noise = (torch.randn(batch.actions.shape, generator=generator)
+                     * config.target_smoothing_sigma).clamp(-config.target_smoothing_clip,
+                                                            config.target_smoothing_clip)
+            next_action = (self.target_actor(batch.next_observations) + noise).clamp(-1.0, 1.0)
+            next_q = torch.stack([c(batch.next_observations, next_action)
+                                  for c in self.target_critics]).min(dim=0).values
+            target = batch.rewards + config.gamma * (1.0 - batch.terminals) * next_q
+        critic_loss = sum(torch.mean((c(batch.observations, batch.actions) - target) ** 2)
+                          for c in self.critics)
+        self.critic_optim.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_optim.step()
+        if step % config.update_actor_interval == 0:
+            action = self.actor(batch.observations)
+            q = self.critics[0](batch.observations, action)
+            lam = config.alpha / q.abs().mean().detach()
+            actor_loss = -lam * q.mean() + torch.mean((action - batch.actions) ** 2)
+            self.actor_optim.zero_grad(set_to_none=True)
+            actor_loss.backward()
+            self.actor_optim.step()
+            soft_update(self.target_critics, self.critics, config.tau)
+            soft_update(self.target_actor, self.actor, config.tau)
+        return critic_loss.detach()
+
+
 def train_td3bc(data: Transitions, steps: int, seed: int, config: TD3BCConfig = TD3BCConfig(),
                 on_step: StepCallback | None = None, resume: Resume | None = None
                 ) -> DeterministicActor:
     """``steps`` gradient steps of TD3+BC; ``on_step(step, critic_loss, actor)`` after each."""
     generator = seeded(seed)
-    obs_dim, act_dim = data.observations.shape[1], data.actions.shape[1]
-    actor = DeterministicActor(obs_dim, act_dim, config.hidden)
-    critics = nn.ModuleList(Critic(obs_dim, act_dim, config.hidden)
-                            for _ in range(config.n_critics))
-    target_actor, target_critics = copy.deepcopy(actor), copy.deepcopy(critics)
-    actor_optim = torch.optim.Adam(actor.parameters(), lr=config.actor_learning_rate)
-    critic_optim = torch.optim.Adam(critics.parameters(), lr=config.critic_learning_rate)
-    state = {"actor": actor, "critics": critics, "target_actor": target_actor,
-             "target_critics": target_critics, "actor_optim": actor_optim,
-             "critic_optim": critic_optim}
+    learner = TD3BCLearner(data.observations.shape[1], data.actions.shape[1], config)
+    state = learner.state()
     first = resume.restore(generator, state) if resume is not None else 0
     for step in range(first + 1, steps + 1):
         batch = data.sample(config.batch_size, generator)
-        with torch.no_grad():
-            noise = (torch.randn(batch.actions.shape, generator=generator)
-                     * config.target_smoothing_sigma).clamp(-config.target_smoothing_clip,
-                                                            config.target_smoothing_clip)
-            next_action = (target_actor(batch.next_observations) + noise).clamp(-1.0, 1.0)
-            next_q = torch.stack([c(batch.next_observations, next_action)
-                                  for c in target_critics]).min(dim=0).values
-            target = batch.rewards + config.gamma * (1.0 - batch.terminals) * next_q
-        critic_loss = sum(torch.mean((c(batch.observations, batch.actions) - target) ** 2)
-                          for c in critics)
-        critic_optim.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        critic_optim.step()
-        value = checked(critic_loss, "TD3+BC", step, "critic loss")
-        if step % config.update_actor_interval == 0:
-            action = actor(batch.observations)
-            q = critics[0](batch.observations, action)
-            lam = config.alpha / q.abs().mean().detach()
-            actor_loss = -lam * q.mean() + torch.mean((action - batch.actions) ** 2)
-            actor_optim.zero_grad(set_to_none=True)
-            actor_loss.backward()
-            actor_optim.step()
-            soft_update(target_critics, critics, config.tau)
-            soft_update(target_actor, actor, config.tau)
+        value = checked(learner.update(batch, step, generator), "TD3+BC", step, "critic loss")
         if on_step is not None:
-            on_step(step, value, actor)
+            on_step(step, value, learner.actor)
         if resume is not None:
             resume.save(step, generator, state)
-    return actor
+    return learner.actor
