@@ -1,17 +1,50 @@
-"""Update-level parity with d3rlpy 2.8: from the same weights and minibatches, the lean TD3+BC
-and d3rlpy's ``TD3PlusBCImpl`` must end with the same weights. Scores after training cannot
-show this (seeds change initialisations and draws), so a disagreement of scores is settled
-here: equal weights mean the update rules are the same, and what remains is seed spread."""
+"""Update-level parity with d3rlpy 2.8: from the same weights and minibatches, each lean
+learner and d3rlpy's implementation of the algorithm must end with the same weights. Scores
+after training cannot show this (seeds change initialisations and draws), so a disagreement of
+scores is settled here: equal weights mean the update rules are the same, and what remains is
+seed spread. CRR is not here: d3rlpy draws its actor samples inside the update in its own
+order, so the same step cannot be handed the same draws."""
+
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pytest
 import torch
 
 from mbbench.downstream.batches import Transitions
+from mbbench.downstream.bc import BCConfig, BCLearner
+from mbbench.downstream.iql import IQLConfig, IQLLearner
 from mbbench.downstream.td3bc import TD3BCConfig, TD3BCLearner
 
 HIDDEN = (16, 16)
 BATCH = 32
+STEPS = 40
+
+
+@dataclass(frozen=True)
+class Pairing:
+    """How one algorithm's learner lines up with d3rlpy's: its config, d3rlpy's config class,
+    the d3rlpy module each of the learner's networks corresponds to, and the loss reported."""
+
+    learner: Any
+    config: Any
+    d3rlpy_config: str
+    networks: dict[str, str]  # learner attribute -> d3rlpy impl.modules attribute
+    loss: str
+
+
+PAIRINGS = {
+    "bc": Pairing(BCLearner, BCConfig(hidden=HIDDEN, batch_size=BATCH), "BCConfig",
+                  {"actor": "imitator"}, "loss"),
+    "td3bc": Pairing(TD3BCLearner, TD3BCConfig(hidden=HIDDEN, batch_size=BATCH),
+                     "TD3PlusBCConfig",
+                     {"actor": "policy", "target_actor": "targ_policy", "critics": "q_funcs",
+                      "target_critics": "targ_q_funcs"}, "critic_loss"),
+    "iql": Pairing(IQLLearner, IQLConfig(hidden=HIDDEN, batch_size=BATCH), "IQLConfig",
+                   {"actor": "policy", "critics": "q_funcs", "target_critics": "targ_q_funcs",
+                    "value": "value_func"}, "critic_loss"),
+}
 
 
 @pytest.fixture
@@ -27,17 +60,20 @@ def transitions() -> Transitions:
                        torch.tensor(rng.random(n) < 0.05, dtype=torch.float32))
 
 
-def _d3rlpy_td3bc(learner: TD3BCLearner, obs_dim: int, act_dim: int):
-    """d3rlpy's TD3+BC on the same layer sizes, its four networks set to the learner's."""
+def _d3rlpy_twin(pairing: Pairing, learner, obs_dim: int, act_dim: int):
+    """d3rlpy's algorithm on the same layer sizes, its networks set to the learner's; and the
+    (ours, theirs) network pairs."""
     d3rlpy = pytest.importorskip("d3rlpy")
     encoder = d3rlpy.models.VectorEncoderFactory(list(HIDDEN))
-    algo = d3rlpy.algos.TD3PlusBCConfig(
-        batch_size=BATCH, actor_encoder_factory=encoder, critic_encoder_factory=encoder,
-    ).create(device="cpu:0")
+    factories = ({"encoder_factory": encoder} if pairing.d3rlpy_config == "BCConfig" else
+                 {"actor_encoder_factory": encoder, "critic_encoder_factory": encoder})
+    if pairing.d3rlpy_config == "IQLConfig":
+        factories["value_encoder_factory"] = encoder
+    config = getattr(d3rlpy.algos, pairing.d3rlpy_config)(batch_size=BATCH, **factories)
+    algo = config.create(device="cpu:0")
     algo.create_impl((obs_dim,), act_dim)
-    modules = algo.impl.modules
-    pairs = [(learner.actor, modules.policy), (learner.target_actor, modules.targ_policy),
-             (learner.critics, modules.q_funcs), (learner.target_critics, modules.targ_q_funcs)]
+    pairs = [(getattr(learner, ours), getattr(algo.impl.modules, theirs))
+             for ours, theirs in pairing.networks.items()]
     with torch.no_grad():
         for ours, theirs in pairs:
             for a, b in zip(ours.parameters(), theirs.parameters(), strict=True):
@@ -56,26 +92,41 @@ def _torch_minibatch(batch: Transitions):
         intervals=torch.ones_like(column), device="cpu:0")
 
 
-def test_td3bc_takes_the_same_gradient_steps_as_d3rlpy(transitions, monkeypatch):
+@pytest.mark.parametrize("algorithm", PAIRINGS)
+def test_the_learner_takes_the_same_gradient_steps_as_d3rlpy(algorithm, transitions,
+                                                               monkeypatch):
+    pairing = PAIRINGS[algorithm]
     torch.manual_seed(0)
     obs_dim, act_dim = transitions.observations.shape[1], transitions.actions.shape[1]
-    learner = TD3BCLearner(obs_dim, act_dim, TD3BCConfig(hidden=HIDDEN, batch_size=BATCH))
-    algo, pairs = _d3rlpy_td3bc(learner, obs_dim, act_dim)
+    learner = pairing.learner(obs_dim, act_dim, pairing.config)
+    algo, pairs = _d3rlpy_twin(pairing, learner, obs_dim, act_dim)
     initial_head = learner.actor.head.weight.detach().clone()
     generator = torch.Generator().manual_seed(1)
-    for step in range(1, 41):
+    for step in range(1, STEPS + 1):
         batch = transitions.sample(BATCH, generator)
-        # d3rlpy draws its target noise from torch's global stream: hand it the draw ours makes
+        # TD3+BC's target noise: d3rlpy draws it from torch's global stream, so hand it the
+        # draw ours is about to make (BC and IQL draw nothing inside a step)
         noise_source = torch.Generator()
         noise_source.set_state(generator.get_state())
         noise = torch.randn(batch.actions.shape, generator=noise_source)
         ours = float(learner.update(batch, step, generator))
         with monkeypatch.context() as patch:
             patch.setattr(torch, "randn", lambda *args, drawn=noise, **kwargs: drawn)
-            theirs = algo.impl.update(_torch_minibatch(batch), step)["critic_loss"]
+            theirs = algo.impl.update(_torch_minibatch(batch), step)[pairing.loss]
         assert ours == pytest.approx(theirs, rel=1e-5, abs=1e-6), step
     for ours_net, theirs_net in pairs:
         for a, b in zip(ours_net.parameters(), theirs_net.parameters(), strict=True):
             torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
-    # the actor moved (20 actor steps), so equal weights are not equal by standing still
+    # the actor moved, so equal weights are not equal by standing still
     assert not torch.allclose(initial_head, learner.actor.head.weight)
+
+
+def test_a_changed_hyperparameter_breaks_the_parity(transitions, monkeypatch):
+    """The comparison can fail: TD3+BC with alpha 2.4 against d3rlpy's 2.5 parts at once."""
+    pairing = PAIRINGS["td3bc"]
+    off = Pairing(TD3BCLearner, TD3BCConfig(hidden=HIDDEN, batch_size=BATCH, alpha=2.4),
+                  pairing.d3rlpy_config, pairing.networks, pairing.loss)
+    monkeypatch.setitem(PAIRINGS, "td3bc", off)
+    with pytest.raises(AssertionError):
+        test_the_learner_takes_the_same_gradient_steps_as_d3rlpy("td3bc", transitions,
+                                                                   monkeypatch)

@@ -10,12 +10,13 @@ by side beat one process using both cores.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 
 from mbbench.downstream.batches import Transitions
 from mbbench.downstream.networks import DeterministicActor
-from mbbench.downstream.training import Resume, StepCallback, checked, seeded
+from mbbench.downstream.training import Resume, StepCallback, seeded, train_steps
 
 
 @dataclass(frozen=True)
@@ -25,25 +26,33 @@ class BCConfig:
     batch_size: int = 100  # transitions per gradient step (d3rlpy BCConfig.batch_size)
 
 
+class BCLearner:
+    """Behaviour cloning's network, optimiser and gradient step (see :class:`~.training.
+    Learner`)."""
+
+    name, loss_name = "BC", "loss"
+
+    def __init__(self, obs_dim: int, act_dim: int, config: BCConfig = BCConfig()):
+        self.batch_size = config.batch_size
+        self.actor = DeterministicActor(obs_dim, act_dim, config.hidden)
+        self.optimiser = torch.optim.Adam(self.actor.parameters(), lr=config.learning_rate)
+
+    def state(self) -> dict[str, Any]:
+        return {"actor": self.actor, "optimiser": self.optimiser}
+
+    def update(self, batch: Transitions, step: int, generator: torch.Generator) -> torch.Tensor:
+        loss = torch.mean((self.actor(batch.observations) - batch.actions) ** 2)
+        self.optimiser.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimiser.step()
+        return loss.detach()
+
+
 def train_bc(data: Transitions, steps: int, seed: int, config: BCConfig = BCConfig(),
              on_step: StepCallback | None = None, resume: Resume | None = None
              ) -> DeterministicActor:
     """``steps`` gradient steps of behaviour cloning; ``on_step(step, loss, actor)`` after each
     (for checkpoints and learning curves). A NaN or infinite loss raises MbbenchError."""
     generator = seeded(seed)
-    actor = DeterministicActor(data.observations.shape[1], data.actions.shape[1], config.hidden)
-    optimiser = torch.optim.Adam(actor.parameters(), lr=config.learning_rate)
-    state = {"actor": actor, "optimiser": optimiser}
-    first = resume.restore(generator, state) if resume is not None else 0
-    for step in range(first + 1, steps + 1):
-        batch = data.sample(config.batch_size, generator)
-        loss = torch.mean((actor(batch.observations) - batch.actions) ** 2)
-        optimiser.zero_grad(set_to_none=True)
-        loss.backward()
-        optimiser.step()
-        value = checked(loss, "BC", step)
-        if on_step is not None:
-            on_step(step, value, actor)
-        if resume is not None:
-            resume.save(step, generator, state)
-    return actor
+    learner = BCLearner(data.observations.shape[1], data.actions.shape[1], config)
+    return train_steps(learner, data, steps, generator, on_step, resume)

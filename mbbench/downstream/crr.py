@@ -20,12 +20,13 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 
 from mbbench.downstream.batches import Transitions
 from mbbench.downstream.networks import Critic, GaussianActor
-from mbbench.downstream.training import Resume, StepCallback, checked, seeded
+from mbbench.downstream.training import Resume, StepCallback, seeded, train_steps
 
 MIN_LOGSTD, MAX_LOGSTD = -20.0, 2.0  # d3rlpy NormalPolicy's default bounds
 
@@ -43,56 +44,68 @@ class CRRConfig:
     target_update_interval: int = 100  # hard target updates every this many steps
 
 
+class CRRLearner:
+    """CRR's networks, optimisers and gradient step (see :class:`~.training.Learner`)."""
+
+    name, loss_name = "CRR", "critic loss"
+
+    def __init__(self, obs_dim: int, act_dim: int, config: CRRConfig = CRRConfig()):
+        self.config, self.batch_size = config, config.batch_size
+        self.actor = GaussianActor(obs_dim, act_dim, config.hidden, MIN_LOGSTD, MAX_LOGSTD,
+                                   std_parameter=False)
+        self.critic = Critic(obs_dim, act_dim, config.hidden)
+        self.target_actor = copy.deepcopy(self.actor)
+        self.target_critic = copy.deepcopy(self.critic)
+        self.actor_optim = torch.optim.Adam(self.actor.parameters(),
+                                            lr=config.actor_learning_rate)
+        self.critic_optim = torch.optim.Adam(self.critic.parameters(),
+                                             lr=config.critic_learning_rate)
+
+    def state(self) -> dict[str, Any]:
+        return {"actor": self.actor, "critic": self.critic, "target_actor": self.target_actor,
+                "target_critic": self.target_critic, "actor_optim": self.actor_optim,
+                "critic_optim": self.critic_optim}
+
+    def update(self, batch: Transitions, step: int, generator: torch.Generator) -> torch.Tensor:
+        config, critic = self.config, self.critic
+        with torch.no_grad():
+            next_action = _sample(self.target_actor, batch.next_observations, 1, generator)[0]
+            target = (batch.rewards + config.gamma * (1.0 - batch.terminals)
+                      * self.target_critic(batch.next_observations, next_action))
+        critic_loss = torch.mean((critic(batch.observations, batch.actions) - target) ** 2)
+        self.critic_optim.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_optim.step()
+        with torch.no_grad():
+            n, (size, obs_dim) = config.n_action_samples, batch.observations.shape
+            sampled = _sample(self.actor, batch.observations, n, generator)
+            repeated = batch.observations.unsqueeze(0).expand(n, -1, -1)
+            baseline = critic(repeated.reshape(-1, obs_dim),
+                              sampled.reshape(n * size, -1)).view(n, -1).mean(dim=0)
+            advantage = critic(batch.observations, batch.actions) - baseline
+            weight = torch.exp(advantage / config.beta).clamp(0.0, config.max_weight)
+        actor_loss = -(weight * self.actor.log_prob(batch.observations, batch.actions)).mean()
+        self.actor_optim.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor_optim.step()
+        if step % config.target_update_interval == 0:
+            self.target_critic.load_state_dict(critic.state_dict())
+            self.target_actor.load_state_dict(self.actor.state_dict())
+        return critic_loss.detach()
+
+
+def _sample(policy: GaussianActor, observations: torch.Tensor, n: int,
+            generator: torch.Generator) -> torch.Tensor:
+    """[n, B, A] actions drawn from ``policy``, clipped to the action box."""
+    dist = policy.distribution(observations)
+    noise = torch.randn((n, *dist.loc.shape), generator=generator)
+    return (dist.loc + dist.scale * noise).clamp(-1.0, 1.0)
+
+
 def train_crr(data: Transitions, steps: int, seed: int, config: CRRConfig = CRRConfig(),
               on_step: StepCallback | None = None, resume: Resume | None = None
               ) -> GaussianActor:
     """``steps`` gradient steps of CRR; ``on_step(step, critic_loss, actor)`` after each."""
     generator = seeded(seed)
-    obs_dim, act_dim = data.observations.shape[1], data.actions.shape[1]
-    actor = GaussianActor(obs_dim, act_dim, config.hidden, MIN_LOGSTD, MAX_LOGSTD,
-                          std_parameter=False)
-    critic = Critic(obs_dim, act_dim, config.hidden)
-    target_actor, target_critic = copy.deepcopy(actor), copy.deepcopy(critic)
-    actor_optim = torch.optim.Adam(actor.parameters(), lr=config.actor_learning_rate)
-    critic_optim = torch.optim.Adam(critic.parameters(), lr=config.critic_learning_rate)
-
-    def sample(policy: GaussianActor, observations: torch.Tensor, n: int) -> torch.Tensor:
-        dist = policy.distribution(observations)
-        noise = torch.randn((n, *dist.loc.shape), generator=generator)
-        return (dist.loc + dist.scale * noise).clamp(-1.0, 1.0)  # [n, B, A]
-
-    state = {"actor": actor, "critic": critic, "target_actor": target_actor,
-             "target_critic": target_critic, "actor_optim": actor_optim,
-             "critic_optim": critic_optim}
-    first = resume.restore(generator, state) if resume is not None else 0
-    for step in range(first + 1, steps + 1):
-        batch = data.sample(config.batch_size, generator)
-        with torch.no_grad():
-            next_action = sample(target_actor, batch.next_observations, 1)[0]
-            target = (batch.rewards + config.gamma * (1.0 - batch.terminals)
-                      * target_critic(batch.next_observations, next_action))
-        critic_loss = torch.mean((critic(batch.observations, batch.actions) - target) ** 2)
-        critic_optim.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        critic_optim.step()
-        loss_value = checked(critic_loss, "CRR", step, "critic loss")
-        with torch.no_grad():
-            n = config.n_action_samples
-            sampled = sample(actor, batch.observations, n)
-            repeated = batch.observations.unsqueeze(0).expand(n, -1, -1)
-            baseline = critic(repeated.reshape(-1, obs_dim),
-                              sampled.reshape(-1, act_dim)).view(n, -1).mean(dim=0)
-            advantage = critic(batch.observations, batch.actions) - baseline
-            weight = torch.exp(advantage / config.beta).clamp(0.0, config.max_weight)
-        actor_loss = -(weight * actor.log_prob(batch.observations, batch.actions)).mean()
-        actor_optim.zero_grad(set_to_none=True)
-        actor_loss.backward()
-        actor_optim.step()
-        if step % config.target_update_interval == 0:
-            target_critic.load_state_dict(critic.state_dict())
-            target_actor.load_state_dict(actor.state_dict())
-        if on_step is not None:
-            on_step(step, loss_value, actor)
-        if resume is not None:
-            resume.save(step, generator, state)
-    return actor
+    learner = CRRLearner(data.observations.shape[1], data.actions.shape[1], config)
+    return train_steps(learner, data, steps, generator, on_step, resume)

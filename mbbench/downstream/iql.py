@@ -19,13 +19,14 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 from torch import nn
 
 from mbbench.downstream.batches import Transitions
 from mbbench.downstream.networks import Critic, GaussianActor, mlp, soft_update
-from mbbench.downstream.training import Resume, StepCallback, checked, seeded
+from mbbench.downstream.training import Resume, StepCallback, seeded, train_steps
 
 MIN_LOGSTD, MAX_LOGSTD = -5.0, 2.0  # d3rlpy IQL's bounds of the actor's log std
 
@@ -44,51 +45,61 @@ class IQLConfig:
     max_weight: float = 100.0  # the weights are clipped at this
 
 
+class IQLLearner:
+    """IQL's networks, optimisers and gradient step (see :class:`~.training.Learner`)."""
+
+    name, loss_name = "IQL", "critic loss"
+
+    def __init__(self, obs_dim: int, act_dim: int, config: IQLConfig = IQLConfig()):
+        self.config, self.batch_size = config, config.batch_size
+        self.actor = GaussianActor(obs_dim, act_dim, config.hidden, MIN_LOGSTD, MAX_LOGSTD,
+                                   std_parameter=True)
+        self.critics = nn.ModuleList(Critic(obs_dim, act_dim, config.hidden)
+                                     for _ in range(config.n_critics))
+        self.target_critics = copy.deepcopy(self.critics)
+        self.value = nn.Sequential(mlp(obs_dim, config.hidden), nn.Linear(config.hidden[-1], 1))
+        self.actor_optim = torch.optim.Adam(self.actor.parameters(),
+                                            lr=config.actor_learning_rate)
+        self.critic_optim = torch.optim.Adam(
+            [*self.critics.parameters(), *self.value.parameters()],
+            lr=config.critic_learning_rate)
+
+    def state(self) -> dict[str, Any]:
+        return {"actor": self.actor, "critics": self.critics,
+                "target_critics": self.target_critics, "value": self.value,
+                "actor_optim": self.actor_optim, "critic_optim": self.critic_optim}
+
+    def update(self, batch: Transitions, step: int, generator: torch.Generator) -> torch.Tensor:
+        config = self.config
+        with torch.no_grad():
+            target = (batch.rewards + config.gamma * (1.0 - batch.terminals)
+                      * self.value(batch.next_observations).squeeze(1))
+            q_target = torch.stack([c(batch.observations, batch.actions)
+                                    for c in self.target_critics]).min(dim=0).values
+        q_loss = sum(torch.mean((c(batch.observations, batch.actions) - target) ** 2)
+                     for c in self.critics)
+        v = self.value(batch.observations).squeeze(1)
+        diff = q_target - v
+        v_loss = torch.mean((config.expectile - (diff < 0).float()).abs() * diff ** 2)
+        critic_loss = q_loss + v_loss
+        self.critic_optim.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_optim.step()
+        with torch.no_grad():
+            advantage = q_target - self.value(batch.observations).squeeze(1)
+            weight = torch.exp(config.weight_temp * advantage).clamp(max=config.max_weight)
+        actor_loss = -(weight * self.actor.log_prob(batch.observations, batch.actions)).mean()
+        self.actor_optim.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor_optim.step()
+        soft_update(self.target_critics, self.critics, config.tau)
+        return critic_loss.detach()
+
+
 def train_iql(data: Transitions, steps: int, seed: int, config: IQLConfig = IQLConfig(),
               on_step: StepCallback | None = None, resume: Resume | None = None
               ) -> GaussianActor:
     """``steps`` gradient steps of IQL; ``on_step(step, critic_loss, actor)`` after each."""
     generator = seeded(seed)
-    obs_dim, act_dim = data.observations.shape[1], data.actions.shape[1]
-    actor = GaussianActor(obs_dim, act_dim, config.hidden, MIN_LOGSTD, MAX_LOGSTD,
-                          std_parameter=True)
-    critics = nn.ModuleList(Critic(obs_dim, act_dim, config.hidden)
-                            for _ in range(config.n_critics))
-    target_critics = copy.deepcopy(critics)
-    value = nn.Sequential(mlp(obs_dim, config.hidden), nn.Linear(config.hidden[-1], 1))
-    actor_optim = torch.optim.Adam(actor.parameters(), lr=config.actor_learning_rate)
-    critic_optim = torch.optim.Adam([*critics.parameters(), *value.parameters()],
-                                    lr=config.critic_learning_rate)
-    state = {"actor": actor, "critics": critics, "target_critics": target_critics,
-             "value": value, "actor_optim": actor_optim, "critic_optim": critic_optim}
-    first = resume.restore(generator, state) if resume is not None else 0
-    for step in range(first + 1, steps + 1):
-        batch = data.sample(config.batch_size, generator)
-        with torch.no_grad():
-            target = (batch.rewards + config.gamma * (1.0 - batch.terminals)
-                      * value(batch.next_observations).squeeze(1))
-            q_target = torch.stack([c(batch.observations, batch.actions)
-                                    for c in target_critics]).min(dim=0).values
-        q_loss = sum(torch.mean((c(batch.observations, batch.actions) - target) ** 2)
-                     for c in critics)
-        v = value(batch.observations).squeeze(1)
-        diff = q_target - v
-        v_loss = torch.mean((config.expectile - (diff < 0).float()).abs() * diff ** 2)
-        critic_loss = q_loss + v_loss
-        critic_optim.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        critic_optim.step()
-        loss_value = checked(critic_loss, "IQL", step, "critic loss")
-        with torch.no_grad():
-            weight = torch.exp(config.weight_temp * (q_target - value(batch.observations)
-                                                     .squeeze(1))).clamp(max=config.max_weight)
-        actor_loss = -(weight * actor.log_prob(batch.observations, batch.actions)).mean()
-        actor_optim.zero_grad(set_to_none=True)
-        actor_loss.backward()
-        actor_optim.step()
-        soft_update(target_critics, critics, config.tau)
-        if on_step is not None:
-            on_step(step, loss_value, actor)
-        if resume is not None:
-            resume.save(step, generator, state)
-    return actor
+    learner = IQLLearner(data.observations.shape[1], data.actions.shape[1], config)
+    return train_steps(learner, data, steps, generator, on_step, resume)

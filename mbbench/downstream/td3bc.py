@@ -24,7 +24,7 @@ from torch import nn
 
 from mbbench.downstream.batches import Transitions
 from mbbench.downstream.networks import Critic, DeterministicActor, soft_update
-from mbbench.downstream.training import Resume, StepCallback, checked, seeded
+from mbbench.downstream.training import Resume, StepCallback, seeded, train_steps
 
 
 @dataclass(frozen=True)
@@ -43,12 +43,12 @@ class TD3BCConfig:
 
 
 class TD3BCLearner:
-    """TD3+BC's networks, optimisers and gradient step, apart from the loop that feeds it, so
-    that a test can drive it and d3rlpy's ``TD3PlusBCImpl`` with the same minibatches and
-    compare their weights step by step."""
+    """TD3+BC's networks, optimisers and gradient step (see :class:`~.training.Learner`)."""
+
+    name, loss_name = "TD3+BC", "critic loss"
 
     def __init__(self, obs_dim: int, act_dim: int, config: TD3BCConfig = TD3BCConfig()):
-        self.config = config
+        self.config, self.batch_size = config, config.batch_size
         self.actor = DeterministicActor(obs_dim, act_dim, config.hidden)
         self.critics = nn.ModuleList(Critic(obs_dim, act_dim, config.hidden)
                                      for _ in range(config.n_critics))
@@ -60,14 +60,11 @@ class TD3BCLearner:
                                              lr=config.critic_learning_rate)
 
     def state(self) -> dict[str, Any]:
-        """Everything a resumed run must restore, by name."""
         return {"actor": self.actor, "critics": self.critics,
                 "target_actor": self.target_actor, "target_critics": self.target_critics,
                 "actor_optim": self.actor_optim, "critic_optim": self.critic_optim}
 
     def update(self, batch: Transitions, step: int, generator: torch.Generator) -> torch.Tensor:
-        """Gradient step ``step`` (counted from 1) on ``batch``; the target noise comes from
-        ``generator``. Returns the critic loss."""
         config = self.config
         with torch.no_grad():
             noise = (torch.randn(batch.actions.shape, generator=generator)
@@ -101,13 +98,4 @@ def train_td3bc(data: Transitions, steps: int, seed: int, config: TD3BCConfig = 
     """``steps`` gradient steps of TD3+BC; ``on_step(step, critic_loss, actor)`` after each."""
     generator = seeded(seed)
     learner = TD3BCLearner(data.observations.shape[1], data.actions.shape[1], config)
-    state = learner.state()
-    first = resume.restore(generator, state) if resume is not None else 0
-    for step in range(first + 1, steps + 1):
-        batch = data.sample(config.batch_size, generator)
-        value = checked(learner.update(batch, step, generator), "TD3+BC", step, "critic loss")
-        if on_step is not None:
-            on_step(step, value, learner.actor)
-        if resume is not None:
-            resume.save(step, generator, state)
-    return learner.actor
+    return train_steps(learner, data, steps, generator, on_step, resume)

@@ -1,5 +1,6 @@
-"""What every training loop here shares: its seeding, the stop on a diverging loss, and the
-state file that lets an interrupted policy continue from its last checkpoint."""
+"""What every training loop here shares: its seeding, the loop itself (draw a minibatch, take
+the algorithm's gradient step, stop on a diverging loss, report, checkpoint), and the state
+file that lets an interrupted policy continue from its last checkpoint."""
 
 from __future__ import annotations
 
@@ -7,11 +8,12 @@ import math
 import os
 from collections.abc import Callable, Collection
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import torch
 
 from mbbench.atomic import atomic_path
+from mbbench.downstream.batches import Transitions
 from mbbench.downstream.networks import DeterministicActor
 from mbbench.errors import MbbenchError
 
@@ -24,6 +26,45 @@ def seeded(seed: int) -> torch.Generator:
     draw, so the same seed gives the same policy."""
     torch.manual_seed(seed)
     return torch.Generator().manual_seed(seed)
+
+
+class Learner(Protocol):
+    """One algorithm's networks, optimisers and gradient step (``bc.py``, ``crr.py``, ...),
+    apart from the loop that feeds it, so a test can drive it and d3rlpy's implementation with
+    the same weights and minibatches and compare them step by step."""
+
+    name: str  # for error messages: "TD3+BC diverged: critic loss nan at gradient step 7"
+    loss_name: str  # what ``update`` returns: "loss" or "critic loss"
+    batch_size: int
+    actor: DeterministicActor  # the policy being learned (its mean, for Gaussian actors)
+
+    def state(self) -> dict[str, Any]:
+        """Every network and optimiser a resumed run must restore, by name."""
+        ...
+
+    def update(self, batch: Transitions, step: int, generator: torch.Generator
+               ) -> torch.Tensor:
+        """Gradient step ``step`` (counted from 1) on ``batch``, any noise drawn from
+        ``generator``; returns the loss reported (the critic's, where there is one)."""
+        ...
+
+
+def train_steps(learner: Learner, data: Transitions, steps: int, generator: torch.Generator,
+                on_step: StepCallback | None = None, resume: Resume | None = None
+                ) -> DeterministicActor:
+    """``steps`` gradient steps of ``learner`` on minibatches of ``data`` drawn from
+    ``generator`` (after a resumed run's saved steps), ``on_step`` after each; its actor."""
+    state = learner.state()
+    first = resume.restore(generator, state) if resume is not None else 0
+    for step in range(first + 1, steps + 1):
+        batch = data.sample(learner.batch_size, generator)
+        loss = checked(learner.update(batch, step, generator), learner.name, step,
+                       learner.loss_name)
+        if on_step is not None:
+            on_step(step, loss, learner.actor)
+        if resume is not None:
+            resume.save(step, generator, state)
+    return learner.actor
 
 
 def checked(loss: torch.Tensor, algorithm: str, step: int, what: str = "loss") -> float:
