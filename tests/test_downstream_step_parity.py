@@ -2,10 +2,11 @@
 learner and d3rlpy's implementation of the algorithm must end with the same weights. Scores
 after training cannot show this (seeds change initialisations and draws), so a disagreement of
 scores is settled here: equal weights mean the update rules are the same, and what remains is
-seed spread. CRR is not here: d3rlpy draws its actor samples inside the update in its own
-order, so the same step cannot be handed the same draws."""
+seed spread. Where a step draws noise (TD3+BC's target smoothing, CRR's sampled actions), d3rlpy
+is handed the very draws ours makes, in the order it asks for them."""
 
-from dataclasses import dataclass
+import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -14,6 +15,7 @@ import torch
 
 from mbbench.downstream.batches import Transitions
 from mbbench.downstream.bc import BCConfig, BCLearner
+from mbbench.downstream.crr import CRRConfig, CRRLearner
 from mbbench.downstream.iql import IQLConfig, IQLLearner
 from mbbench.downstream.td3bc import TD3BCConfig, TD3BCLearner
 
@@ -22,16 +24,19 @@ BATCH = 32
 STEPS = 40
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class Pairing:
-    """How one algorithm's learner lines up with d3rlpy's: its config, d3rlpy's config class,
-    the d3rlpy module each of the learner's networks corresponds to, and the loss reported."""
+    """How one algorithm's learner lines up with d3rlpy's: its config, d3rlpy's config class
+    and settings, the d3rlpy module each of the learner's networks corresponds to, the loss
+    reported, and the noise one step draws (shapes, in d3rlpy's order, from [B, A])."""
 
     learner: Any
     config: Any
     d3rlpy_config: str
     networks: dict[str, str]  # learner attribute -> d3rlpy impl.modules attribute
     loss: str
+    draws: Callable[[int, int], list[tuple[int, ...]]] = lambda batch, act_dim: []
+    d3rlpy_settings: tuple[tuple[str, Any], ...] = ()
 
 
 PAIRINGS = {
@@ -40,10 +45,19 @@ PAIRINGS = {
     "td3bc": Pairing(TD3BCLearner, TD3BCConfig(hidden=HIDDEN, batch_size=BATCH),
                      "TD3PlusBCConfig",
                      {"actor": "policy", "target_actor": "targ_policy", "critics": "q_funcs",
-                      "target_critics": "targ_q_funcs"}, "critic_loss"),
+                      "target_critics": "targ_q_funcs"}, "critic_loss",
+                     draws=lambda b, a: [(b, a)]),  # the target action's smoothing noise
     "iql": Pairing(IQLLearner, IQLConfig(hidden=HIDDEN, batch_size=BATCH), "IQLConfig",
                    {"actor": "policy", "critics": "q_funcs", "target_critics": "targ_q_funcs",
                     "value": "value_func"}, "critic_loss"),
+    # hard target updates every 10 steps, so that 40 steps test them too
+    "crr": Pairing(CRRLearner, CRRConfig(hidden=HIDDEN, batch_size=BATCH,
+                                         target_update_interval=10), "CRRConfig",
+                   {"actor": "policy", "target_actor": "targ_policy", "critic": "q_funcs",
+                    "target_critic": "targ_q_funcs"}, "critic_loss",
+                   # the target's sampled action, then the baseline's 4 per state
+                   draws=lambda b, a: [(b, a), (4, b, a)],
+                   d3rlpy_settings=(("target_update_interval", 10),)),
 }
 
 
@@ -69,7 +83,8 @@ def _d3rlpy_twin(pairing: Pairing, learner, obs_dim: int, act_dim: int):
                  {"actor_encoder_factory": encoder, "critic_encoder_factory": encoder})
     if pairing.d3rlpy_config == "IQLConfig":
         factories["value_encoder_factory"] = encoder
-    config = getattr(d3rlpy.algos, pairing.d3rlpy_config)(batch_size=BATCH, **factories)
+    config = getattr(d3rlpy.algos, pairing.d3rlpy_config)(batch_size=BATCH, **factories,
+                                                          **dict(pairing.d3rlpy_settings))
     algo = config.create(device="cpu:0")
     algo.create_impl((obs_dim,), act_dim)
     pairs = [(getattr(learner, ours), getattr(algo.impl.modules, theirs))
@@ -104,15 +119,20 @@ def test_the_learner_takes_the_same_gradient_steps_as_d3rlpy(algorithm, transiti
     generator = torch.Generator().manual_seed(1)
     for step in range(1, STEPS + 1):
         batch = transitions.sample(BATCH, generator)
-        # TD3+BC's target noise: d3rlpy draws it from torch's global stream, so hand it the
-        # draw ours is about to make (BC and IQL draw nothing inside a step)
-        noise_source = torch.Generator()
-        noise_source.set_state(generator.get_state())
-        noise = torch.randn(batch.actions.shape, generator=noise_source)
+        # the draws ours is about to make, replayed from a copy of its generator, become the
+        # draws d3rlpy's step asks torch's global stream for (TD3+BC: torch.randn; CRR: the
+        # Normal's rsample); a draw more or fewer than ours fails the test
+        replay = torch.Generator()
+        replay.set_state(generator.get_state())
+        queue = [torch.randn(shape, generator=replay)
+                 for shape in pairing.draws(BATCH, act_dim)]
         ours = float(learner.update(batch, step, generator))
         with monkeypatch.context() as patch:
-            patch.setattr(torch, "randn", lambda *args, drawn=noise, **kwargs: drawn)
+            patch.setattr(torch, "randn", lambda *args, take=queue.pop, **kwargs: take(0))
+            patch.setattr(torch.distributions.normal, "_standard_normal",
+                          lambda *args, take=queue.pop, **kwargs: take(0))
             theirs = algo.impl.update(_torch_minibatch(batch), step)[pairing.loss]
+        assert not queue, f"d3rlpy drew {len(queue)} fewer noise tensors than ours"
         assert ours == pytest.approx(theirs, rel=1e-5, abs=1e-6), step
     for ours_net, theirs_net in pairs:
         for a, b in zip(ours_net.parameters(), theirs_net.parameters(), strict=True):
@@ -123,9 +143,8 @@ def test_the_learner_takes_the_same_gradient_steps_as_d3rlpy(algorithm, transiti
 
 def test_a_changed_hyperparameter_breaks_the_parity(transitions, monkeypatch):
     """The comparison can fail: TD3+BC with alpha 2.4 against d3rlpy's 2.5 parts at once."""
-    pairing = PAIRINGS["td3bc"]
-    off = Pairing(TD3BCLearner, TD3BCConfig(hidden=HIDDEN, batch_size=BATCH, alpha=2.4),
-                  pairing.d3rlpy_config, pairing.networks, pairing.loss)
+    off = dataclasses.replace(
+        PAIRINGS["td3bc"], config=TD3BCConfig(hidden=HIDDEN, batch_size=BATCH, alpha=2.4))
     monkeypatch.setitem(PAIRINGS, "td3bc", off)
     with pytest.raises(AssertionError):
         test_the_learner_takes_the_same_gradient_steps_as_d3rlpy("td3bc", transitions,
