@@ -16,7 +16,7 @@ import torch
 
 from mbbench.downstream.batches import Transitions
 from mbbench.downstream.networks import DeterministicActor
-from mbbench.downstream.training import Resume, StepCallback, seeded, train_steps
+from mbbench.downstream.training import Resume, StepCallback, train_steps
 
 
 @dataclass(frozen=True)
@@ -53,6 +53,4 @@ def train_bc(data: Transitions, steps: int, seed: int, config: BCConfig = BCConf
              ) -> DeterministicActor:
     """``steps`` gradient steps of behaviour cloning; ``on_step(step, loss, actor)`` after each
     (for checkpoints and learning curves). A NaN or infinite loss raises MbbenchError."""
-    generator = seeded(seed)
-    learner = BCLearner(data.observations.shape[1], data.actions.shape[1], config)
-    return train_steps(learner, data, steps, generator, on_step, resume)
+    return train_steps(BCLearner, config, data, steps, seed, on_step, resume)

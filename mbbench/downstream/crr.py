@@ -26,7 +26,7 @@ import torch
 
 from mbbench.downstream.batches import Transitions
 from mbbench.downstream.networks import Critic, GaussianActor
-from mbbench.downstream.training import Resume, StepCallback, seeded, train_steps
+from mbbench.downstream.training import Resume, StepCallback, train_steps
 
 MIN_LOGSTD, MAX_LOGSTD = -20.0, 2.0  # d3rlpy NormalPolicy's default bounds
 
@@ -106,6 +106,4 @@ def train_crr(data: Transitions, steps: int, seed: int, config: CRRConfig = CRRC
               on_step: StepCallback | None = None, resume: Resume | None = None
               ) -> GaussianActor:
     """``steps`` gradient steps of CRR; ``on_step(step, critic_loss, actor)`` after each."""
-    generator = seeded(seed)
-    learner = CRRLearner(data.observations.shape[1], data.actions.shape[1], config)
-    return train_steps(learner, data, steps, generator, on_step, resume)
+    return train_steps(CRRLearner, config, data, steps, seed, on_step, resume)

@@ -26,7 +26,7 @@ from torch import nn
 
 from mbbench.downstream.batches import Transitions
 from mbbench.downstream.networks import Critic, GaussianActor, mlp, soft_update
-from mbbench.downstream.training import Resume, StepCallback, seeded, train_steps
+from mbbench.downstream.training import Resume, StepCallback, train_steps
 
 MIN_LOGSTD, MAX_LOGSTD = -5.0, 2.0  # d3rlpy IQL's bounds of the actor's log std
 
@@ -100,6 +100,4 @@ def train_iql(data: Transitions, steps: int, seed: int, config: IQLConfig = IQLC
               on_step: StepCallback | None = None, resume: Resume | None = None
               ) -> GaussianActor:
     """``steps`` gradient steps of IQL; ``on_step(step, critic_loss, actor)`` after each."""
-    generator = seeded(seed)
-    learner = IQLLearner(data.observations.shape[1], data.actions.shape[1], config)
-    return train_steps(learner, data, steps, generator, on_step, resume)
+    return train_steps(IQLLearner, config, data, steps, seed, on_step, resume)

@@ -24,7 +24,7 @@ from torch import nn
 
 from mbbench.downstream.batches import Transitions
 from mbbench.downstream.networks import Critic, DeterministicActor, soft_update
-from mbbench.downstream.training import Resume, StepCallback, seeded, train_steps
+from mbbench.downstream.training import Resume, StepCallback, train_steps
 
 
 @dataclass(frozen=True)
@@ -96,6 +96,4 @@ def train_td3bc(data: Transitions, steps: int, seed: int, config: TD3BCConfig = 
                 on_step: StepCallback | None = None, resume: Resume | None = None
                 ) -> DeterministicActor:
     """``steps`` gradient steps of TD3+BC; ``on_step(step, critic_loss, actor)`` after each."""
-    generator = seeded(seed)
-    learner = TD3BCLearner(data.observations.shape[1], data.actions.shape[1], config)
-    return train_steps(learner, data, steps, generator, on_step, resume)
+    return train_steps(TD3BCLearner, config, data, steps, seed, on_step, resume)

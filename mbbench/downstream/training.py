@@ -49,11 +49,14 @@ class Learner(Protocol):
         ...
 
 
-def train_steps(learner: Learner, data: Transitions, steps: int, generator: torch.Generator,
-                on_step: StepCallback | None = None, resume: Resume | None = None
-                ) -> DeterministicActor:
-    """``steps`` gradient steps of ``learner`` on minibatches of ``data`` drawn from
-    ``generator`` (after a resumed run's saved steps), ``on_step`` after each; its actor."""
+def train_steps(learner_class: Callable[[int, int, Any], Learner], config: Any,
+                data: Transitions, steps: int, seed: int, on_step: StepCallback | None = None,
+                resume: Resume | None = None) -> DeterministicActor:
+    """``steps`` gradient steps of a ``learner_class(obs_dim, act_dim, config)`` seeded by
+    ``seed``, on minibatches of ``data`` (after a resumed run's saved steps), ``on_step``
+    after each; its actor."""
+    generator = seeded(seed)
+    learner = learner_class(data.observations.shape[1], data.actions.shape[1], config)
     state = learner.state()
     first = resume.restore(generator, state) if resume is not None else 0
     for step in range(first + 1, steps + 1):
