@@ -28,7 +28,8 @@ STEPS = 40
 class Pairing:
     """How one algorithm's learner lines up with d3rlpy's: its config, d3rlpy's config class
     and settings, the d3rlpy module each of the learner's networks corresponds to, the loss
-    reported, and the noise one step draws (shapes, in d3rlpy's order, from [B, A])."""
+    reported, the noise one step draws (shapes, in d3rlpy's order, from [B, A]) and d3rlpy's
+    config fields for its networks' encoders."""
 
     learner: Any
     config: Any
@@ -37,11 +38,12 @@ class Pairing:
     loss: str
     draws: Callable[[int, int], list[tuple[int, ...]]] = lambda batch, act_dim: []
     d3rlpy_settings: tuple[tuple[str, Any], ...] = ()
+    encoders: tuple[str, ...] = ("actor_encoder_factory", "critic_encoder_factory")
 
 
 PAIRINGS = {
     "bc": Pairing(BCLearner, BCConfig(hidden=HIDDEN, batch_size=BATCH), "BCConfig",
-                  {"actor": "imitator"}, "loss"),
+                  {"actor": "imitator"}, "loss", encoders=("encoder_factory",)),
     "td3bc": Pairing(TD3BCLearner, TD3BCConfig(hidden=HIDDEN, batch_size=BATCH),
                      "TD3PlusBCConfig",
                      {"actor": "policy", "target_actor": "targ_policy", "critics": "q_funcs",
@@ -49,7 +51,9 @@ PAIRINGS = {
                      draws=lambda b, a: [(b, a)]),  # the target action's smoothing noise
     "iql": Pairing(IQLLearner, IQLConfig(hidden=HIDDEN, batch_size=BATCH), "IQLConfig",
                    {"actor": "policy", "critics": "q_funcs", "target_critics": "targ_q_funcs",
-                    "value": "value_func"}, "critic_loss"),
+                    "value": "value_func"}, "critic_loss",
+                   encoders=("actor_encoder_factory", "critic_encoder_factory",
+                             "value_encoder_factory")),
     # hard target updates every 10 steps, so that 40 steps test them too
     "crr": Pairing(CRRLearner, CRRConfig(hidden=HIDDEN, batch_size=BATCH,
                                          target_update_interval=10), "CRRConfig",
@@ -79,10 +83,7 @@ def _d3rlpy_twin(pairing: Pairing, learner, obs_dim: int, act_dim: int):
     (ours, theirs) network pairs."""
     d3rlpy = pytest.importorskip("d3rlpy")
     encoder = d3rlpy.models.VectorEncoderFactory(list(HIDDEN))
-    factories = ({"encoder_factory": encoder} if pairing.d3rlpy_config == "BCConfig" else
-                 {"actor_encoder_factory": encoder, "critic_encoder_factory": encoder})
-    if pairing.d3rlpy_config == "IQLConfig":
-        factories["value_encoder_factory"] = encoder
+    factories = dict.fromkeys(pairing.encoders, encoder)
     config = getattr(d3rlpy.algos, pairing.d3rlpy_config)(batch_size=BATCH, **factories,
                                                           **dict(pairing.d3rlpy_settings))
     algo = config.create(device="cpu:0")

@@ -33,7 +33,6 @@ class BCLearner:
     name, loss_name = "BC", "loss"
 
     def __init__(self, obs_dim: int, act_dim: int, config: BCConfig = BCConfig()):
-        self.batch_size = config.batch_size
         self.actor = DeterministicActor(obs_dim, act_dim, config.hidden)
         self.optimiser = torch.optim.Adam(self.actor.parameters(), lr=config.learning_rate)
 

@@ -50,7 +50,7 @@ class CRRLearner:
     name, loss_name = "CRR", "critic loss"
 
     def __init__(self, obs_dim: int, act_dim: int, config: CRRConfig = CRRConfig()):
-        self.config, self.batch_size = config, config.batch_size
+        self.config = config
         self.actor = GaussianActor(obs_dim, act_dim, config.hidden, MIN_LOGSTD, MAX_LOGSTD,
                                    std_parameter=False)
         self.critic = Critic(obs_dim, act_dim, config.hidden)

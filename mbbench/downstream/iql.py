@@ -51,7 +51,7 @@ class IQLLearner:
     name, loss_name = "IQL", "critic loss"
 
     def __init__(self, obs_dim: int, act_dim: int, config: IQLConfig = IQLConfig()):
-        self.config, self.batch_size = config, config.batch_size
+        self.config = config
         self.actor = GaussianActor(obs_dim, act_dim, config.hidden, MIN_LOGSTD, MAX_LOGSTD,
                                    std_parameter=True)
         self.critics = nn.ModuleList(Critic(obs_dim, act_dim, config.hidden)

@@ -48,7 +48,7 @@ class TD3BCLearner:
     name, loss_name = "TD3+BC", "critic loss"
 
     def __init__(self, obs_dim: int, act_dim: int, config: TD3BCConfig = TD3BCConfig()):
-        self.config, self.batch_size = config, config.batch_size
+        self.config = config
         self.actor = DeterministicActor(obs_dim, act_dim, config.hidden)
         self.critics = nn.ModuleList(Critic(obs_dim, act_dim, config.hidden)
                                      for _ in range(config.n_critics))

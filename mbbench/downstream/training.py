@@ -35,7 +35,6 @@ class Learner(Protocol):
 
     name: str  # for error messages: "TD3+BC diverged: critic loss nan at gradient step 7"
     loss_name: str  # what ``update`` returns: "loss" or "critic loss"
-    batch_size: int
     actor: DeterministicActor  # the policy being learned (its mean, for Gaussian actors)
 
     def state(self) -> dict[str, Any]:
@@ -53,14 +52,14 @@ def train_steps(learner_class: Callable[[int, int, Any], Learner], config: Any,
                 data: Transitions, steps: int, seed: int, on_step: StepCallback | None = None,
                 resume: Resume | None = None) -> DeterministicActor:
     """``steps`` gradient steps of a ``learner_class(obs_dim, act_dim, config)`` seeded by
-    ``seed``, on minibatches of ``data`` (after a resumed run's saved steps), ``on_step``
-    after each; its actor."""
+    ``seed``, on minibatches of ``config.batch_size`` transitions of ``data`` (after a resumed
+    run's saved steps), ``on_step`` after each; its actor."""
     generator = seeded(seed)
     learner = learner_class(data.observations.shape[1], data.actions.shape[1], config)
     state = learner.state()
     first = resume.restore(generator, state) if resume is not None else 0
     for step in range(first + 1, steps + 1):
-        batch = data.sample(learner.batch_size, generator)
+        batch = data.sample(config.batch_size, generator)
         loss = checked(learner.update(batch, step, generator), learner.name, step,
                        learner.loss_name)
         if on_step is not None:
