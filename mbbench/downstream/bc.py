@@ -10,7 +10,6 @@ by side beat one process using both cores.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import torch
 
@@ -35,9 +34,6 @@ class BCLearner:
     def __init__(self, obs_dim: int, act_dim: int, config: BCConfig = BCConfig()):
         self.actor = DeterministicActor(obs_dim, act_dim, config.hidden)
         self.optimiser = torch.optim.Adam(self.actor.parameters(), lr=config.learning_rate)
-
-    def state(self) -> dict[str, Any]:
-        return {"actor": self.actor, "optimiser": self.optimiser}
 
     def update(self, batch: Transitions, step: int, generator: torch.Generator) -> torch.Tensor:
         loss = torch.mean((self.actor(batch.observations) - batch.actions) ** 2)

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
-from typing import Any
 
 import torch
 
@@ -60,11 +59,6 @@ class CRRLearner:
                                             lr=config.actor_learning_rate)
         self.critic_optim = torch.optim.Adam(self.critic.parameters(),
                                              lr=config.critic_learning_rate)
-
-    def state(self) -> dict[str, Any]:
-        return {"actor": self.actor, "critic": self.critic, "target_actor": self.target_actor,
-                "target_critic": self.target_critic, "actor_optim": self.actor_optim,
-                "critic_optim": self.critic_optim}
 
     def update(self, batch: Transitions, step: int, generator: torch.Generator) -> torch.Tensor:
         config, critic = self.config, self.critic

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
-from typing import Any
 
 import torch
 from torch import nn
@@ -63,11 +62,6 @@ class IQLLearner:
         self.critic_optim = torch.optim.Adam(
             [*self.critics.parameters(), *self.value.parameters()],
             lr=config.critic_learning_rate)
-
-    def state(self) -> dict[str, Any]:
-        return {"actor": self.actor, "critics": self.critics,
-                "target_critics": self.target_critics, "value": self.value,
-                "actor_optim": self.actor_optim, "critic_optim": self.critic_optim}
 
     def update(self, batch: Transitions, step: int, generator: torch.Generator) -> torch.Tensor:
         config = self.config

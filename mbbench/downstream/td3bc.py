@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
-from typing import Any
 
 import torch
 from torch import nn
@@ -58,11 +57,6 @@ class TD3BCLearner:
                                             lr=config.actor_learning_rate)
         self.critic_optim = torch.optim.Adam(self.critics.parameters(),
                                              lr=config.critic_learning_rate)
-
-    def state(self) -> dict[str, Any]:
-        return {"actor": self.actor, "critics": self.critics,
-                "target_actor": self.target_actor, "target_critics": self.target_critics,
-                "actor_optim": self.actor_optim, "critic_optim": self.critic_optim}
 
     def update(self, batch: Transitions, step: int, generator: torch.Generator) -> torch.Tensor:
         config = self.config

@@ -33,13 +33,10 @@ class Learner(Protocol):
     apart from the loop that feeds it, so a test can drive it and d3rlpy's implementation with
     the same weights and minibatches and compare them step by step."""
 
+    # its networks and optimisers are its attributes: a resumed run restores them by name
     name: str  # for error messages: "TD3+BC diverged: critic loss nan at gradient step 7"
     loss_name: str  # what ``update`` returns: "loss" or "critic loss"
     actor: DeterministicActor  # the policy being learned (its mean, for Gaussian actors)
-
-    def state(self) -> dict[str, Any]:
-        """Every network and optimiser a resumed run must restore, by name."""
-        ...
 
     def update(self, batch: Transitions, step: int, generator: torch.Generator
                ) -> torch.Tensor:
@@ -56,7 +53,7 @@ def train_steps(learner_class: Callable[[int, int, Any], Learner], config: Any,
     run's saved steps), ``on_step`` after each; its actor."""
     generator = seeded(seed)
     learner = learner_class(data.observations.shape[1], data.actions.shape[1], config)
-    state = learner.state()
+    state = _state_of(learner)
     first = resume.restore(generator, state) if resume is not None else 0
     for step in range(first + 1, steps + 1):
         batch = data.sample(config.batch_size, generator)
@@ -67,6 +64,13 @@ def train_steps(learner_class: Callable[[int, int, Any], Learner], config: Any,
         if resume is not None:
             resume.save(step, generator, state)
     return learner.actor
+
+
+def _state_of(learner: Learner) -> dict[str, Any]:
+    """Every network and optimiser the learner holds, by attribute name: what a resumed run
+    must restore."""
+    return {name: obj for name, obj in vars(learner).items()
+            if isinstance(obj, torch.nn.Module | torch.optim.Optimizer)}
 
 
 def checked(loss: torch.Tensor, algorithm: str, step: int, what: str = "loss") -> float:
