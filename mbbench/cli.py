@@ -16,6 +16,7 @@ from pathlib import Path
 
 from mbbench import catalog, d4rl_io, storage
 from mbbench.errors import MbbenchError
+from mbbench.layout import ANALYSES_FOLDER, BOARD_FOLDER, RESULTS_FOLDER
 
 EXIT_USER_ERROR = 2
 
@@ -215,9 +216,9 @@ def _cmd_rescore(args: argparse.Namespace) -> None:
 
 
 def _results_files(given: list[str] | None) -> list[str]:
-    results = given or sorted(str(p) for p in Path("leaderboard/results").glob("*.jsonl"))
+    results = given or sorted(str(p) for p in Path(RESULTS_FOLDER).glob("*.jsonl"))
     if not results:
-        raise MbbenchError("no results files given and none in leaderboard/results/")
+        raise MbbenchError(f"no results files given and none in {RESULTS_FOLDER}/")
     return results
 
 
@@ -342,7 +343,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("which", choices=["paper", "robustness", "uni-vs-multi"],
                    help="which analyses")
     p.add_argument("--dataset", required=True, help="dataset id(s), comma-separated, or 'all'")
-    p.add_argument("--out", default="leaderboard/analyses", help="folder for CSVs and figures")
+    p.add_argument("--out", default=f"{BOARD_FOLDER}/{ANALYSES_FOLDER}",
+                   help="folder for CSVs and figures")
     p.add_argument("--results", nargs="*",
                    help="paper: results files whose stored labels colour the t-SNE panels "
                         "(no value: leaderboard/results/*); robustness: the store for its rows "
@@ -370,7 +372,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("leaderboard", _cmd_leaderboard, "render the markdown leaderboard from results")
     p.add_argument("--results", nargs="*", help="results files (default leaderboard/results/*)")
-    p.add_argument("--out", default="leaderboard", help="folder for README.md and the figure")
+    p.add_argument("--out", default=BOARD_FOLDER, help="folder for README.md and the figure")
     p.add_argument("--print", action="store_true", help="also print the markdown")
     p.add_argument("--note", help="a sentence shown at the top of the page")
     p.add_argument("--manifest", help="datasets manifest whose current versions decide which "

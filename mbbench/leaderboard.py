@@ -29,6 +29,7 @@ from mbbench.downstream_board import (
 from mbbench.errors import MbbenchError
 from mbbench.figures import pyplot, save_figure
 from mbbench.generate.manifest import current_entries, read_manifest
+from mbbench.layout import ANALYSES_FOLDER
 from mbbench.methods.registry import available_methods
 from mbbench.tasks import TASKS, VARIANTS
 
@@ -37,8 +38,6 @@ METHOD_ORDER = ("kmeans-actions", "kmeans-transitions", "kmeans-taat", "pg-kmean
                 "behaviour-aware-refined")
 DOMAIN_ORDER = ("locomotion", "hand", "toy", "other")
 FIGURE_NAME = "ari.png"
-#: where ``mbbench analyze`` writes by default, relative to the board
-ANALYSES_FOLDER = "analyses"
 
 #: The paper's Table 1 (ARI), columns: KM+a, KM+(s,a,s',r), KM+TAAT, DBSCAN+TAAT, ours,
 #: ours on imbalanced, ours on noisy.
