@@ -172,6 +172,22 @@ HAMMER_RECIPES = _recipes("SAC", 0.2, 1_000_000, vecnormalize=True, eval_episode
                           select_episodes=300)
 
 
+#: Ant's standard preset trains SAC (SB3 defaults, as rl-baselines3-zoo's Ant recipe: 10k
+#: random steps first; one env, no VecNormalize), 200k steps per seed with a checkpoint every
+#: 10k, collected under N(0, 0.1). PPO was tried at 300k (the `-v2` zoo) and continued to 1M:
+#: its deterministic curves swing between ~700 and ~1,900 and its behaviour policies return at
+#: most ~1,570 +- 660, too close together and too spread for tiers that hold in the data (zoo
+#: README). SAC runs about 46-70 gradient steps per second on one core here, so the six seeds
+#: take several sessions of background training; each resumes from its last checkpoint.
+ANT_SAC = (("learning_starts", 10_000), ("buffer_size", 200_000))
+ANT_RECIPES = {
+    **_recipes("SAC", 0.2, 300_000, vecnormalize=True, eval_episodes=10,
+               ppo_extra=CAUTIOUS_PPO, standard_sigma=ANT_SIGMA),
+    "standard": Recipe("SAC", 200_000, 6, 10_000, 10, 100_000, ANT_SIGMA, n_envs=1,
+                       hyperparameters=ANT_SAC, select_episodes=50),
+}
+
+
 _ADROIT_NOTE = (
     "Door and Hammer run on mbbench/AdroitHand*-v2: gymnasium-robotics 1.4.2's v1 with upstream "
     "v2's corrected hand-to-object reward term (mbbench.generate.adroit_v2); Pen is unaffected."
@@ -186,9 +202,8 @@ TASKS: dict[str, Task] = {
              _recipes("TD3", 0.2, 300_000)),
         Task("walker2d", "Walker2d-v5", "locomotion", 1.629008, 4592.3, D4RL_SOURCE,
              _recipes("SAC", 0.15, 300_000, vecnormalize=True, standard_seeds=8)),
-        Task("ant", "Ant-v5", "locomotion", -325.6, 3879.7, D4RL_SOURCE,
-             _recipes("SAC", 0.2, 300_000, vecnormalize=True, eval_episodes=10,
-                      ppo_extra=CAUTIOUS_PPO, standard_sigma=ANT_SIGMA), tier_floor="untrained"),
+        Task("ant", "Ant-v5", "locomotion", -325.6, 3879.7, D4RL_SOURCE, ANT_RECIPES,
+             tier_floor="untrained"),
         Task("humanoid", "Humanoid-v5", "locomotion", None, None,
              "D4RL has no humanoid references; normalised scores are not reported",
              _recipes("SAC", 0.2, 300_000, vecnormalize=True, eval_episodes=10,
