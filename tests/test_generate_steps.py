@@ -406,3 +406,13 @@ def test_a_lengthened_recipe_continues_the_finished_training(tmp_path, override_
     override_recipe("hopper", "smoke", eval_episodes=1, train_steps=1024)
     with pytest.raises(MbbenchError, match="trained for 4,096 steps, but the recipe asks for 1,"):
         train_seed(TrainJob("hopper", "smoke", 0, str(tmp_path)))
+
+
+def test_dataset_metadata_names_the_algorithm_that_trained_its_policies():
+    from mbbench.generate.mix import _metadata
+
+    policies = [{"label": i, "tier": "expert", "policy_id": f"p{i}"} for i in range(6)]
+    fresh = _metadata("ant", "standard", {"policies": policies})
+    assert fresh["algorithm"].startswith("SB3 SAC"), "a fresh selection: the recipe's algorithm"
+    zoo = _metadata("ant", "standard", {"policies": [{**p, "algorithm": "PPO"} for p in policies]})
+    assert zoo["algorithm"].startswith("SB3 PPO"), "policies from a zoo: their own algorithm"

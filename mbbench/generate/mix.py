@@ -115,9 +115,12 @@ def tier_summary(selection: dict, held: dict[str, Any]) -> dict[str, Any]:
 def _metadata(task_name: str, preset: str, selection: dict) -> dict[str, Any]:
     task = get_task(task_name)
     recipe = task.recipe(preset)
+    # policies from a zoo name the algorithm that trained them, which a later recipe may not
+    # share (Ant's zoo holds PPO policies while its recipe trains SAC)
+    trained_by = selection["policies"][0].get("algorithm", recipe.algorithm)
     return {
         "task": task.name, "env_id": task.env_id, "domain": task.domain, "preset": preset,
-        "algorithm": f"SB3 {recipe.algorithm}, {len(selection['policies'])} behaviour policies, "
+        "algorithm": f"SB3 {trained_by}, {len(selection['policies'])} behaviour policies, "
                      f"N(0, {recipe.exploration_sigma:g}) exploration noise",
         "policies": selection["policies"],
         "selection": {k: v for k, v in selection.items() if k != "policies"},
