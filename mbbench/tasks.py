@@ -181,8 +181,7 @@ HAMMER_RECIPES = _recipes("SAC", 0.2, 1_000_000, vecnormalize=True, eval_episode
 #: take several sessions of background training; each resumes from its last checkpoint.
 ANT_SAC = (("learning_starts", 10_000), ("buffer_size", 200_000))
 ANT_RECIPES = {
-    **_recipes("SAC", 0.2, 300_000, vecnormalize=True, eval_episodes=10,
-               ppo_extra=CAUTIOUS_PPO, standard_sigma=ANT_SIGMA),
+    **_recipes("SAC", 0.2, 200_000),  # smoke and paper as every task's; standard replaced
     "standard": Recipe("SAC", 200_000, 6, 10_000, 10, 100_000, ANT_SIGMA, n_envs=1,
                        hyperparameters=ANT_SAC, select_episodes=50),
 }
