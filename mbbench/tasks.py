@@ -67,6 +67,13 @@ class Recipe:
     def algorithm_kwargs(self) -> dict[str, Any]:
         return dict(self.hyperparameters)
 
+    @property
+    def learning_starts(self) -> int:
+        """Steps of random warm-up before an off-policy learner's first gradient step: a
+        checkpoint taken up to then is still the untrained network (``learning_starts`` as
+        given to SB3; 0 where not given, as every checkpoint is at least 1,024 steps in)."""
+        return int(self.algorithm_kwargs().get("learning_starts", 0))
+
 
 @dataclass(frozen=True)
 class Task:
@@ -179,6 +186,11 @@ HAMMER_RECIPES = _recipes("SAC", 0.2, 1_000_000, vecnormalize=True, eval_episode
 #: most ~1,570 +- 660, too close together and too spread for tiers that hold in the data (zoo
 #: README). SAC runs about 46-70 gradient steps per second on one core here, so the six seeds
 #: take several sessions of background training; each resumes from its last checkpoint.
+#: SAC's curve, unlike the cautious PPO's, passes through falling gaits first (seed 0: 984
+#: untrained, 138-570 from 20k to 120k steps, 1,000-1,243 from 130k), so its tiers are measured
+#: from the random reference like the other locomotion tasks' (the PPO `-v2` selection, whose
+#: every checkpoint stood or walked, used the untrained return and keeps it in its record);
+#: the 10k checkpoint, before the first gradient step, is the untrained network and is skipped.
 ANT_SAC = (("learning_starts", 10_000), ("buffer_size", 200_000))
 ANT_RECIPES = {
     **_recipes("SAC", 0.2, 200_000),  # smoke and paper as every task's; standard replaced
@@ -201,8 +213,7 @@ TASKS: dict[str, Task] = {
              _recipes("TD3", 0.2, 300_000)),
         Task("walker2d", "Walker2d-v5", "locomotion", 1.629008, 4592.3, D4RL_SOURCE,
              _recipes("SAC", 0.15, 300_000, vecnormalize=True, standard_seeds=8)),
-        Task("ant", "Ant-v5", "locomotion", -325.6, 3879.7, D4RL_SOURCE, ANT_RECIPES,
-             tier_floor="untrained"),
+        Task("ant", "Ant-v5", "locomotion", -325.6, 3879.7, D4RL_SOURCE, ANT_RECIPES),
         Task("humanoid", "Humanoid-v5", "locomotion", None, None,
              "D4RL has no humanoid references; normalised scores are not reported",
              _recipes("SAC", 0.2, 300_000, vecnormalize=True, eval_episodes=10,

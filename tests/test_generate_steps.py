@@ -18,6 +18,7 @@ from mbbench.generate.selection import (
     SLOTS,
     Checkpoint,
     format_selection,
+    past_warm_up,
     select_policies,
     tier_check,
 )
@@ -172,6 +173,18 @@ def test_the_untrained_checkpoint_is_never_selected():
         select_policies(only_untrained, "ant", "PPO")
 
 
+def test_checkpoints_of_the_warm_up_are_never_selected():
+    """SAC's first checkpoint after step 0 (Ant: 10k steps, learning_starts 10k) is the
+    untrained network again; it goes, step 0 stays to stand for it."""
+    curves = learning_curves()
+    kept = past_warm_up(curves, learning_starts=100)  # checkpoints every 100 steps
+    assert sorted({c.step for c in kept}) == [0, *range(200, 1001, 100)]
+    assert len(kept) == len(curves) - 6  # one per seed
+    assert past_warm_up(curves, 0) == curves
+    assert get_task("ant").recipe("standard").learning_starts == 10_000
+    assert HOPPER.recipe("standard").learning_starts == 0
+
+
 def test_spare_seeds_let_the_selection_fill_every_band():
     """Walker2d trains eight seeds: the six that fit the tiers are kept, the misfits left out."""
     finals = (1000, 980, 450, 440, 430, 400, 700, 690)  # seeds 2-5 plateau below the band
@@ -183,22 +196,25 @@ def test_spare_seeds_let_the_selection_fill_every_band():
 
 
 def test_tier_floor_is_the_reference_or_the_untrained_return():
-    """Ant grades walking from the untrained (standing) return; the others use the reference."""
+    """Runs whose every checkpoint scores far above the random reference (Ant's cautious PPO:
+    standing or walking, 990-1,700) are graded from the untrained return where the task says
+    so (Hammer); the others use the reference, or the worst checkpoint where there is none."""
     import dataclasses
 
     from mbbench.generate.selection import tier_floor
 
-    # Ant-like runs: every checkpoint stands or walks (990-1,700), none falls
     standing = [Checkpoint(c.seed, c.step, 990.0 + c.seed + c.return_mean, 1.0, c.weights,
                            c.sha256)
                 for c in learning_curves(finals=(710, 690, 500, 490, 300, 290))]
-    floor = tier_floor(get_task("ant"), standing)
+    untrained_task = get_task("hammer")
+    floor = tier_floor(untrained_task, standing)
     assert floor[0] == pytest.approx(992.5, abs=2)
     assert floor[1] == "untrained networks (mean step-0 return)"
     assert tier_floor(HOPPER, standing) == (HOPPER.ref_random, "task reference (random policy)")
+    assert tier_floor(get_task("ant"), standing) == (-325.6, "task reference (random policy)")
     assert tier_floor(get_task("humanoid"), standing) == (None, "worst evaluated checkpoint")
     on_reference = select_policies(standing, "ant", "PPO", floor=-325.6)
-    on_untrained = select_policies(standing, "ant", "PPO", *tier_floor(get_task("ant"), standing))
+    on_untrained = select_policies(standing, "ant", "PPO", *tier_floor(untrained_task, standing))
     assert not on_reference["tiers_met"] and on_untrained["tiers_met"]
     assert on_untrained["scale"]["floor_source"].startswith("untrained")
     with pytest.raises(MbbenchError, match="no step-0 checkpoint"):

@@ -30,7 +30,13 @@ from mbbench.generate.collect import CollectJob, collect_behaviour, is_collected
 from mbbench.generate.confirm import confirm_returns
 from mbbench.generate.envs import make_env
 from mbbench.generate.mix import format_collected_tiers, mix_task
-from mbbench.generate.selection import Checkpoint, format_selection, select_policies, tier_floor
+from mbbench.generate.selection import (
+    Checkpoint,
+    format_selection,
+    past_warm_up,
+    select_policies,
+    tier_floor,
+)
 from mbbench.generate.train import TrainJob, read_progress, train_seed
 from mbbench.generate.zoo import export_to_zoo, selection_from_zoo
 from mbbench.parallel import completed, run_parallel
@@ -149,6 +155,7 @@ def _select(gen: Generation, task: str, report) -> dict:
         checkpoints += [Checkpoint(seed, c["step"], c["return_mean"], c["return_std"],
                                    str(directory / c["weights"]), c["sha256"])
                         for c in record["checkpoints"]]
+    checkpoints = past_warm_up(checkpoints, recipe.learning_starts)
     reevaluated = None
     if recipe.select_episodes:
         checkpoints, reevaluated = confirm_returns(checkpoints, task, gen.preset,

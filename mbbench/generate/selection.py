@@ -1,8 +1,8 @@
 """Stage 2, select: six behaviour policies from six distinct seeds, two per tier.
 
 Returns are placed on a task scale where 0 is the floor (the task's random-policy reference
-return, or the worst evaluated checkpoint where the task has none, or for Ant and Hammer the
-untrained networks' return: see :func:`tier_floor`) and 1 is the best evaluated checkpoint of
+return, or the worst evaluated checkpoint where the task has none, or for Hammer the untrained
+networks' return: see :func:`tier_floor`) and 1 is the best evaluated checkpoint of
 any seed. Tier targets on that scale:
 
     expert        1.0     (a seed's best checkpoint)     band >= 0.85
@@ -72,10 +72,11 @@ def tier_floor(task: Task, checkpoints: Sequence[Checkpoint]) -> tuple[float | N
     """Scale 0 for ``task`` and where it comes from.
 
     Normally the random-policy reference return. Tasks with ``tier_floor == "untrained"`` use
-    the untrained networks' mean return instead: an Ant that stands still scores ~1,000 against
-    a random reference of -326, so on the reference scale "intermediate" would mean standing
-    still and no trained policy is weak enough to be "weak"; measured from the untrained return
-    the tiers grade how well the policies walk, as the paper's do.
+    the untrained networks' mean return instead, measured on the same episodes and noise as
+    the contenders (Hammer: -251, so both ends of its scale come from one protocol). Ant's PPO
+    zoo (`-v2`) was graded this way too: its cautious walkers never fell below the ~1,000 an
+    Ant earns standing still (reference -326), so on the reference scale none was "weak"; its
+    SAC recipe's curves pass through falling gaits, and use the reference.
     """
     if task.tier_floor == "untrained":
         untrained = [c.return_mean for c in checkpoints if c.step == 0]
@@ -85,6 +86,13 @@ def tier_floor(task: Task, checkpoints: Sequence[Checkpoint]) -> tuple[float | N
     if task.ref_random is not None:
         return task.ref_random, FLOOR_REFERENCE
     return None, FLOOR_WORST
+
+
+def past_warm_up(checkpoints: Sequence[Checkpoint], learning_starts: int) -> list[Checkpoint]:
+    """``checkpoints`` without those taken after step 0 but before the first gradient step
+    (an off-policy learner's warm-up): they are the untrained network again, which step 0
+    already stands for, and must not become behaviour policies."""
+    return [c for c in checkpoints if c.step == 0 or c.step > learning_starts]
 
 
 def select_policies(checkpoints: Sequence[Checkpoint], task_name: str, algorithm: str,
