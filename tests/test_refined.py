@@ -79,6 +79,28 @@ def test_it_is_deterministic_and_keeps_the_extraction_of_behaviour_aware():
     np.testing.assert_array_equal(first, refined.refine(toy, plain, seed=3))
 
 
+def test_the_line_between_one_and_two_behaviours_scales_with_the_dataset():
+    """0.15 apart is one behaviour where the others are 1.0 away (Pen, Hammer: a behaviour
+    whose episodes fill two parts of the state space), two where they are 0.2 away (Hopper
+    noisy); under the floor always one; with no third cluster only the floor applies."""
+    from mbbench.methods.behaviour_aware.refine import pair_lines, two_behaviour_line
+
+    settings = make_method("behaviour-aware-refined").settings(600)
+    assert two_behaviour_line(1.0, settings) == pytest.approx(0.3)
+    assert two_behaviour_line(0.1, settings) == settings.merge_divergence == 0.04
+    assert two_behaviour_line(np.inf, settings) == settings.split_divergence
+    far = np.array([[0, 0.15, 1.0], [0.15, 0, 1.1], [1.0, 1.1, 0]])
+    lines = pair_lines(far, np.zeros(3, bool), settings)
+    assert far[0, 1] < lines[0, 1] == pytest.approx(0.3)  # one behaviour
+    near = np.where(far > 0.5, 0.2, far)
+    assert near[0, 1] >= pair_lines(near, np.zeros(3, bool), settings)[0, 1]  # two
+    # a small cluster sets no scale: with it the only third, the pair falls back to the floor
+    assert pair_lines(far, np.array([False, False, True]), settings)[0, 1] == 0.04
+    assert pair_lines(far[:2, :2], np.zeros(2, bool), settings)[0, 1] == 0.04
+
+
 def test_bad_settings_are_refused():
     with pytest.raises(MbbenchError, match="split_divergence"):
         make_method("behaviour-aware-refined", {"split_divergence": -1.0}).validate_params()
+    with pytest.raises(MbbenchError, match="relative_divergence"):
+        make_method("behaviour-aware-refined", {"relative_divergence": 0}).validate_params()

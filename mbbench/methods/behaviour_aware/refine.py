@@ -17,22 +17,26 @@ policy per cluster (:mod:`mbbench.methods.cluster_policies`) answers. A round:
 3. **Merge.** The *held-out divergence* of two clusters: fresh policies learn from a random
    half of each cluster's trajectories; on the other half, the median over i's held-out
    trajectories of how much better i's policy explains them than j's (mean log-density per
-   step and action dimension), taken the smaller way round. Clusters that differ by less
-   than ``merge_divergence`` join (average linkage). A cluster under ``split_min / 2``
-   trajectories never merges: its policy is too poor to judge by (the toy's 8-trajectory
-   behaviours score -0.56 to -0.81, "the same", against every cluster).
+   step and action dimension), taken the smaller way round. Clusters closer than their
+   *line* join (average linkage of divergence / line, cut at 1). A cluster under
+   ``split_min / 2`` trajectories never merges: its policy is too poor to judge by (the toy's
+   8-trajectory behaviours score -0.56 to -0.81, "the same", against every cluster).
 4. **Split.** Every cluster of at least ``2 * split_min`` trajectories is cut in two by a
    2-means of its trajectories' TAATs, then by a Policy-Guided 2-means inside it, both halves
    starting from the cluster's policy (all clusters in one batched network); a half under
    ``split_min`` withdraws the proposal. A split stands where the halves' held-out divergence
-   is at least ``split_divergence``.
+   reaches the line.
 
-Between the two thresholds the extraction's decision stands. Measured with the true labels
-(README, "Finding K exactly"): two behaviours of a standard dataset differ by 0.115-0.89, one
-behaviour cut in two by at most 0.104 on the datasets the thresholds were chosen on, but 0.125
-on Pen -v1's weak behaviour 4 (its trajectories sit in two parts of the state space, and each
-half's policy extrapolates badly to the other's); the toy's neighbouring behaviours by
-0.07-0.10 (too close to split by this test: TAAT separates them).
+**The line** between one behaviour and two is relative (:func:`two_behaviour_line`):
+``relative_divergence`` of the divergence to the nearest *other* cluster (for a pair, either
+one's nearest third; for a split, the cluster's nearest other), never under
+``merge_divergence``. A fixed line cannot serve every dataset, because the divergence's scale
+differs by task. Measured on the board's own decisions (README, "Finding K exactly"), distinct
+behaviours are 0.11-1.6 apart and always at least 0.4 of their nearest other's divergence. One
+behaviour cut in two scores up to 0.19 where the others are 0.8-1.4 away: Pen's and Hammer's
+behaviours whose episodes fill two parts of the state space, where each half's policy
+extrapolates badly to the other's. That is at most 0.18 of the scale. Where there is no other
+cluster (a split of the only one), the line is ``split_divergence``.
 
 Rounds repeat until one neither merges nor splits; if ``rounds`` run out first, a last
 reassignment settles the boundaries. Policies learn from, and judge, at most
@@ -75,6 +79,7 @@ class RefineSettings:
     split_min: int
     split_divergence: float
     merge_divergence: float
+    relative_divergence: float
 
 
 @dataclass
@@ -90,6 +95,7 @@ class Refinement:
     def __post_init__(self) -> None:
         self.sample = StepSample.of(self.data, self.settings.steps_per_trajectory, self.rng)
         self.taat = taat(self.data)
+        self.nearest = np.full(1, np.inf)  # set by every merge, read by the split after it
 
     def run(self, labels: np.ndarray) -> np.ndarray:
         """Refined labels 0..K-1 for every trajectory, from the extraction's ``labels``."""
@@ -167,31 +173,42 @@ class Refinement:
     def merge(self, labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(labels after merging the clusters that do not differ, and for each new cluster
         the old one whose policy it keeps: its largest part). Average linkage of the
-        clusters by held-out divergence, cut at ``merge_divergence``."""
+        clusters by held-out divergence over each pair's line (:func:`pair_lines`), cut at
+        1. Sets ``self.nearest``: each new cluster's divergence to its nearest other, the
+        scale its split is judged against."""
         k = int(labels.max()) + 1
         if k == 1:
+            self.nearest = np.full(1, np.inf)
             return labels, np.zeros(1, dtype=np.int64)
-        divergence = self.held_out_divergence(labels, k)
+        measured = self.held_out_divergence(labels, k)
+        divergence = np.maximum(measured, 0)
         # a cluster under split_min / 2 trajectories learns too poor a policy to judge a merge
         # by (the toy's 8-trajectory behaviours: divergence -0.56 to -0.81 against every
-        # cluster, i.e. "the same"): it never merges; the reassignment may still empty it
+        # cluster, i.e. "the same"): it never merges, nor sets another pair's scale; the
+        # reassignment may still empty it
         sizes = np.bincount(labels, minlength=k)
         small = sizes < self.settings.split_min / 2
-        judged = np.where(small[:, None] | small[None, :], _NEVER, np.maximum(divergence, 0))
+        lines = pair_lines(divergence, small, self.settings)
+        judged = np.where(small[:, None] | small[None, :], _NEVER, divergence / lines)
         np.fill_diagonal(judged, 0.0)
         tree = linkage(squareform(judged, checks=False), "average")
-        joined = _compact(fcluster(tree, t=self.settings.merge_divergence,
-                                   criterion="distance") - 1)
+        joined = _compact(fcluster(tree, t=1.0, criterion="distance") - 1)
         kept = np.array([np.flatnonzero(joined == c)[np.argmax(sizes[joined == c])]
                          for c in range(joined.max() + 1)])
+        self.nearest = np.array([
+            np.min(divergence[np.ix_((joined == c) & ~small, (joined != c) & ~small)],
+                   initial=np.inf) for c in range(joined.max() + 1)])
         self.log.append({"step": "merge", "sizes": sizes.tolist(),
-                         "divergence": np.round(divergence, 4).tolist(),
+                         "divergence": np.round(measured, 4).tolist(),
+                         "lines": np.round(lines, 4).tolist(),
                          "merged_into": joined.tolist()})
         return joined[labels], kept
 
     def split(self, units: np.ndarray, parent: np.ndarray) -> np.ndarray:
-        """Clusters after the proposed splits whose halves differ by at least
-        ``split_divergence`` (held-out) are kept; the others rejoin."""
+        """Clusters after the proposed splits whose halves differ (held-out) by at least the
+        parent's line (:func:`two_behaviour_line`, from its nearest other cluster) are kept;
+        the others
+        rejoin."""
         n_units = int(units.max()) + 1
         if n_units == parent.max() + 1:  # nothing proposed
             return parent[units]
@@ -203,8 +220,10 @@ class Refinement:
             halves = np.flatnonzero(parent == p)
             if halves.size == 2:
                 gap = float(divergence[halves[0], halves[1]])
-                keep = gap >= self.settings.split_divergence
+                line = two_behaviour_line(self.nearest[p], self.settings)
+                keep = gap >= line
                 decisions.append({"cluster": int(p), "divergence": round(gap, 4),
+                                  "line": round(line, 4),
                                   "sizes": [int((units == h).sum()) for h in halves],
                                   "split": bool(keep)})
                 if keep:
@@ -243,6 +262,32 @@ class Refinement:
     def _two_way_taat(self, members: np.ndarray) -> np.ndarray:
         """0/1: a two-way k-means of the members' TAATs."""
         return single_thread_kmeans(self.taat[members], 2, 4, int(self.rng.integers(2**31 - 1)))
+
+
+def two_behaviour_line(scale: float, settings: RefineSettings) -> float:
+    """The held-out divergence from which two clusters count as two behaviours, given the
+    divergence to the nearest other behaviour (``scale``): ``relative_divergence`` of it, never
+    under ``merge_divergence``; with nothing to compare against (inf), ``split_divergence``."""
+    if not np.isfinite(scale):
+        return settings.split_divergence
+    return max(settings.merge_divergence, settings.relative_divergence * scale)
+
+
+def pair_lines(divergence: np.ndarray, small: np.ndarray, settings: RefineSettings
+               ) -> np.ndarray:
+    """[K, K] the line of every pair of clusters: its scale is the divergence of either one to
+    its nearest third cluster; clusters marked ``small`` set no scale. A pair with no third to
+    compare against merges only under ``merge_divergence``."""
+    k = divergence.shape[0]
+    lines = np.full((k, k), settings.merge_divergence)
+    to_third = np.where(small[None, :], np.inf, divergence)
+    for i, j in zip(*np.triu_indices(k, 1), strict=True):  # K is a handful of clusters
+        third = np.ones(k, dtype=bool)
+        third[[i, j]] = False
+        scale = np.min(np.minimum(to_third[i], to_third[j])[third], initial=np.inf)
+        if np.isfinite(scale):
+            lines[i, j] = lines[j, i] = two_behaviour_line(scale, settings)
+    return lines
 
 
 def _unit_parents(units: np.ndarray, parent: np.ndarray) -> np.ndarray:

@@ -51,12 +51,16 @@ class BehaviourAwareRefined(BehaviourAware):
         standard board (1.0-2.5% of the trajectories).
     split_min : int
         Fewest trajectories of each half of a proposed split.
-    split_divergence : float
-        Held-out divergence (nats per step and action dimension) at which the two halves of a
-        split count as two behaviours.
+    relative_divergence : float
+        Two clusters (or a split's two halves) count as two behaviours when their held-out
+        divergence (nats per step and action dimension) is at least this share of the
+        divergence to the nearest other cluster: the dataset's own scale of "another
+        behaviour", which runs from 0.11 (HalfCheetah noisy) to 1.4 (Hammer).
     merge_divergence : float
-        Held-out divergence under which two clusters count as one behaviour and merge
-        (between the two thresholds the extraction's decision stands).
+        The line's floor: clusters closer than this always count as one behaviour.
+    split_divergence : float
+        The line where there is no other cluster to take a scale from (a split of the only
+        cluster).
     """
 
     name = "behaviour-aware-refined"
@@ -74,6 +78,7 @@ class BehaviourAwareRefined(BehaviourAware):
     split_min: int = 20
     split_divergence: float = 0.12
     merge_divergence: float = 0.04
+    relative_divergence: float = 0.3
 
     parameter_constraints: ClassVar[dict] = {
         **BehaviourAwareConfig.parameter_constraints,
@@ -90,6 +95,7 @@ class BehaviourAwareRefined(BehaviourAware):
         "split_min": [Interval(int, 2)],
         "split_divergence": [Interval(float, 0, closed="neither")],
         "merge_divergence": [Interval(float, 0, closed="neither")],
+        "relative_divergence": [Interval(float, 0, closed="neither")],
     }
 
     def fit_predict(self, data, n_clusters=None, seed=0):
@@ -116,4 +122,5 @@ class BehaviourAwareRefined(BehaviourAware):
             self.refine_test_steps, self.refine_hidden, self.refine_batch_size,
             self.refine_learning_rate, self.refine_steps_per_trajectory,
             max(self.min_cluster, int(np.ceil(self.min_cluster_share * n_episodes))),
-            self.split_min, self.split_divergence, self.merge_divergence)
+            self.split_min, self.split_divergence, self.merge_divergence,
+            self.relative_divergence)
