@@ -62,17 +62,37 @@ PAPER_COLUMNS = (
 )
 
 
+OLDER_DATASET = "older dataset version"
+OLDER_METHOD = "older version of the method"
+
+
 def split_stale(rows: Sequence[ResultRow], entries: dict[str, dict[str, Any]]
                 ) -> tuple[list[ResultRow], list[ResultRow]]:
     """(current, stale): a row is stale when the manifest's current version of its dataset
-    (same task, preset and variant) has other bytes than the ones it was measured on."""
+    (same task, preset and variant) has other bytes than the ones it was measured on, or
+    when an older version of its method made it (see :func:`stale_reason`)."""
     current = {(e.get("task"), e.get("preset"), e.get("variant")): e["sha256"]
                for e in current_entries(entries).values()}
     fresh, stale = [], []
     for row in rows:
-        sha = current.get((row.task, row.preset, row.variant))
-        (stale if sha is not None and sha != row.dataset_sha256 else fresh).append(row)
+        (stale if stale_reason(row, current) else fresh).append(row)
     return fresh, stale
+
+
+def stale_reason(row: ResultRow, current: dict[tuple, str]) -> str | None:
+    """Why ``row`` is stale, or None. ``current``: (task, preset, variant) -> current sha256.
+    A clustering row whose hyperparameters are not the names its method has now was made by
+    an older version of it (a setting added or removed since): the board cannot say which
+    setting of the current method it measured, so the rows must be rerun."""
+    sha = current.get((row.task, row.preset, row.variant))
+    if sha is not None and sha != row.dataset_sha256:
+        return OLDER_DATASET
+    cls = available_methods().get(row.method)
+    if row.kind == "clustering" and cls is not None:
+        names = set(cls.param_defaults()) - set(cls.runtime_params)
+        if set(row.params) != names:
+            return OLDER_METHOD
+    return None
 
 
 def load_rows(paths: Sequence[str | Path]) -> list[ResultRow]:
@@ -271,12 +291,15 @@ def _datasets_table(entries: dict[str, dict[str, Any]]) -> list[str]:
                    "tiers in the collected data"], body)
 
 
-def _stale_table(stale: Sequence[ResultRow]) -> list[str]:
-    counts: dict[str, int] = defaultdict(int)
+def _stale_table(stale: Sequence[ResultRow], manifest: dict[str, dict[str, Any]]) -> list[str]:
+    current = {(e.get("task"), e.get("preset"), e.get("variant")): e["sha256"]
+               for e in current_entries(manifest).values()}
+    counts: dict[tuple[str, str], int] = defaultdict(int)
     for row in stale:
-        counts[row.dataset] += 1
-    return _table(["dataset (old version)", "rows"],
-                  [[name, str(n)] for name, n in sorted(counts.items())])
+        reason = stale_reason(row, current)
+        counts[(row.dataset if reason == OLDER_DATASET else row.method, str(reason))] += 1
+    return _table(["dataset or method", "why", "rows"],
+                  [[name, why, str(n)] for (name, why), n in sorted(counts.items())])
 
 
 def _analyses_section(analyses: Sequence[tuple[str, str]]) -> list[str]:
@@ -350,9 +373,10 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
     lines += _analyses_section(analyses)
     if stale:
         lines += ["## Stale rows", "",
-                  f"{len(stale)} rows were measured on an older version of their dataset; they "
-                  "are in no table or average above. Rerun them on the current version.", ""]
-        lines += _stale_table(stale) + [""]
+                  f"{len(stale)} rows were measured on an older version of their dataset or "
+                  "made by an older version of their method; they are in no table or average "
+                  "above. Rerun them with the current versions.", ""]
+        lines += _stale_table(stale, manifest or {}) + [""]
     if grid.failures:
         lines += ["## Failed runs", ""]
         lines += _table(["method", "dataset", "seed", "reason"], [

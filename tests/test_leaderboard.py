@@ -7,6 +7,10 @@ from mbbench.benchmark.rows import ResultRow
 from mbbench.cli import main
 from mbbench.errors import MbbenchError
 from mbbench.leaderboard import load_rows, render_markdown
+from mbbench.methods import make_method
+
+#: what a real kmeans-taat row records: its label-shaping hyperparameters
+KMEANS_TAAT_PARAMS = make_method("kmeans-taat").identity_params()[0]
 
 
 @pytest.fixture(scope="module")
@@ -57,6 +61,7 @@ def test_domain_averages_appear_with_several_datasets(tmp_path):
     for task, domain_value in [("hopper", 0.9), ("walker2d", 0.7), ("door", 0.5)]:
         for seed in (0, 1):
             rows.append(ResultRow(method="kmeans-taat", track="given-k",
+                                  params=KMEANS_TAAT_PARAMS,
                                   dataset=f"mbbench/{task}/standard-mixed-v0", task=task,
                                   preset="standard", variant="mixed", seed=seed, status="ok",
                                   ari=domain_value, ari_episode=domain_value, nmi=1.0,
@@ -66,6 +71,20 @@ def test_domain_averages_appear_with_several_datasets(tmp_path):
     assert "| **overall average** | **0.700** |" in text
     assert "**hand average**" not in text  # a single hand dataset needs no average row
     assert "| hopper | 0.036 / — | 0.034 / — | 0.991 / 0.900 |" in text
+
+
+def test_rows_of_an_older_method_version_are_stale():
+    """A row without a hyperparameter the method has now (behaviour-aware-refined before its
+    relative line) cannot be told apart from a current-default row; it is listed, not shown."""
+    def row(params, ari):
+        return ResultRow(method="kmeans-taat", track="given-k", seed=0, status="ok",
+                         params=params, dataset="toy", ari=ari, ari_episode=ari, nmi=1.0,
+                         k_estimated=6, k_true=6, time_s=1.0)
+
+    older = {k: v for k, v in KMEANS_TAAT_PARAMS.items() if k != "n_init"}
+    text = render_markdown([row(KMEANS_TAAT_PARAMS, 0.9), row(older, 0.1)], figure=None)
+    assert "0.900" in text and "0.100" not in text.split("## Stale rows")[0]
+    assert "| kmeans-taat | older version of the method | 1 |" in text
 
 
 def test_cli_leaderboard_writes_markdown_and_figure(results, tmp_path, capsys):
@@ -99,6 +118,7 @@ def test_leaderboard_errors(tmp_path):
 def test_rows_on_an_old_dataset_version_are_stale_and_never_averaged():
     def row(sha, ari, seed, version):
         return ResultRow(method="kmeans-taat", track="given-k", seed=seed, status="ok",
+                         params=KMEANS_TAAT_PARAMS,
                          dataset=f"mbbench/hopper/standard-mixed-v{version}", task="hopper",
                          preset="standard", variant="mixed", dataset_sha256=sha, ari=ari,
                          ari_episode=ari, nmi=1.0, k_estimated=6, k_true=6, time_s=1.0)
@@ -116,7 +136,8 @@ def test_rows_on_an_old_dataset_version_are_stale_and_never_averaged():
             row("new", 0.7, 1, 1)]
     text = render_markdown(rows, figure=None, manifest=entries)
     assert "| hopper (standard) | 0.800 ± 0.100 |" in text  # the v0 rows are not averaged in
-    assert "## Stale rows" in text and "| mbbench/hopper/standard-mixed-v0 | 2 |" in text
+    assert "## Stale rows" in text
+    assert "| mbbench/hopper/standard-mixed-v0 | older dataset version | 2 |" in text
     datasets = text.split("## Datasets")[1].split("##")[0]
     assert ("| hopper (standard) | v1 | **missed** (see zoo/README.md) | hold, clearly apart "
             "(gaps +0.200, +0.300) |") in datasets
