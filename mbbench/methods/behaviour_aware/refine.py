@@ -32,11 +32,12 @@ policy per cluster (:mod:`mbbench.methods.cluster_policies`) answers. A round:
 one's nearest third; for a split, the cluster's nearest other), never under
 ``merge_divergence``. A fixed line cannot serve every dataset, because the divergence's scale
 differs by task. Measured on the board's own decisions (README, "Finding K exactly"), distinct
-behaviours are 0.11-1.6 apart and always at least 0.4 of their nearest other's divergence. One
+behaviours are 0.06-1.6 apart and at least 0.41 of their nearest other's divergence. One
 behaviour cut in two scores up to 0.19 where the others are 0.8-1.4 away: Pen's and Hammer's
 behaviours whose episodes fill two parts of the state space, where each half's policy
-extrapolates badly to the other's. That is at most 0.18 of the scale. Where there is no other
-cluster (a split of the only one), the line is ``split_divergence``.
+extrapolates badly to the other's; on the standard datasets that is at most 0.19 of the
+scale. (On the toy, where every behaviour is close to the next, the floor decides.) Where
+there is no other cluster (a split of the only one), the line is ``split_divergence``.
 
 Rounds repeat until one neither merges nor splits; if ``rounds`` run out first, a last
 reassignment settles the boundaries. Policies learn from, and judge, at most

@@ -55,7 +55,8 @@ class BehaviourAwareRefined(BehaviourAware):
         Two clusters (or a split's two halves) count as two behaviours when their held-out
         divergence (nats per step and action dimension) is at least this share of the
         divergence to the nearest other cluster: the dataset's own scale of "another
-        behaviour", which runs from 0.11 (HalfCheetah noisy) to 1.4 (Hammer).
+        behaviour", from about 0.06-0.14 on the toy and 0.13-0.3 on HalfCheetah and Hopper
+        noisy to 0.8-1.4 on Pen and Hammer (README, "Finding K exactly").
     merge_divergence : float
         The line's floor: clusters closer than this always count as one behaviour.
     split_divergence : float
