@@ -63,6 +63,9 @@ def test_decisions_and_their_evidence_go_to_the_diagnostics(easy_toy, tmp_path):
     assert steps[:3] == ["absorb", "merge", "split"]
     merge = report["decisions"][1]
     assert len(merge["divergence"]) == 6 and merge["sizes"] == [40] * 6
+    assert np.shape(merge["lines"]) == (6, 6)  # each pair's line beside its divergence
+    split = report["decisions"][2]
+    assert all({"divergence", "line", "split"} <= set(d) for d in split["decisions"])
 
 
 @pytest.mark.slow
