@@ -208,8 +208,7 @@ class Refinement:
     def split(self, units: np.ndarray, parent: np.ndarray) -> np.ndarray:
         """Clusters after the proposed splits whose halves differ (held-out) by at least the
         parent's line (:func:`two_behaviour_line`, from its nearest other cluster) are kept;
-        the others
-        rejoin."""
+        the others rejoin."""
         n_units = int(units.max()) + 1
         if n_units == parent.max() + 1:  # nothing proposed
             return parent[units]
