@@ -171,7 +171,8 @@ def _cmd_analyze(args: argparse.Namespace) -> None:
         results = args.results[0] if args.results else str(Path(args.out) / "robustness.jsonl")
         for dataset in datasets:
             table = robustness(dataset, args.method.split(","), list(range(args.seeds)),
-                               sweeps, results, args.out, args.workers)
+                               sweeps, results, args.out, args.workers,
+                               max_memory_gb=args.max_memory)
             print(table.round(3).to_string(index=False))
             for method, b in scaling_exponents(table).items():
                 print(f"{method}: time ~ transitions^{b:.2f}")
@@ -363,6 +364,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, default=1, help="robustness, uni-vs-multi: seeds")
     p.add_argument("--budget", default="standard", help="uni-vs-multi: smoke, standard, paper")
     p.add_argument("--workers", type=int, default=1, help="robustness, uni-vs-multi: workers")
+    p.add_argument("--max-memory", type=float, default=None, metavar="GB",
+                   help="robustness: a point whose method's resident memory passes GB is a "
+                        "failed row (the sweep goes on)")
 
     p = add("rescore", _cmd_rescore,
             "recompute every row's scores from its stored labels (no clustering)")

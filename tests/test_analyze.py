@@ -149,3 +149,17 @@ def test_a_sweep_writes_one_row_per_point_and_resumes(tmp_path):
     assert len(ResultStore(results).read()) == 9  # every point served from the store
     assert again["ari_mean"].tolist() == table["ari_mean"].tolist()
     assert (tmp_path / "robustness-mbbench_toy_default-mixed-v0-imbalance.png").exists()
+
+
+def test_a_point_over_the_memory_limit_is_a_failed_row_and_the_sweep_goes_on(tmp_path):
+    from mbbench.analyze.robustness import robustness
+    from mbbench.benchmark.results import ResultStore
+    from tests.test_killed_workers import EatsMemory
+
+    results = tmp_path / "rows.jsonl"
+    table = robustness("toy", [EatsMemory, "kmeans-taat"], [0], ["behaviours"], results,
+                       tmp_path, progress=False, max_memory_gb=1.0)
+    rows = ResultStore(results).read()
+    hogs = [r for r in rows if r.method == "eats-memory"]
+    assert hogs and all(not r.ok and "passed --max-memory 1 GB" in r.error for r in hogs)
+    assert set(table["method"]) == {"kmeans-taat"}  # the failed points are in no curve

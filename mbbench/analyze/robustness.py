@@ -25,9 +25,13 @@ from mbbench.generate.derive import SWEEPS, check_sweep, parse_point, point_id
 
 def robustness(dataset: str, methods: Sequence[str], seeds: Sequence[int],
                sweeps: Sequence[str], results: str | Path, out: str | Path,
-               workers: int = 1, progress: bool = True) -> pd.DataFrame:
+               workers: int = 1, progress: bool = True,
+               max_memory_gb: float | None = None) -> pd.DataFrame:
     """Evaluate every method on every sweep point; write ``robustness-<name>.csv`` and one
-    figure per sweep to ``out``; return the per-point table (mean / std over seeds)."""
+    figure per sweep to ``out``; return the per-point table (mean / std over seeds). With
+    ``max_memory_gb`` a point whose method passes it is a failed row, not the end of the
+    sweep (DBSCAN's neighbourhood graph on Hopper's 24k windows of 25 steps took ~20 GB and
+    the OS killed the whole sweep)."""
     for sweep in sweeps:
         check_sweep(sweep)
     base = catalog.canonical_id(dataset)
@@ -37,15 +41,19 @@ def robustness(dataset: str, methods: Sequence[str], seeds: Sequence[int],
     shas = {p: dataset_sha256(p) for p in points}
     distinct = list({sha: p for p, sha in reversed(shas.items())}.values())
     rows = run_benchmark(methods, distinct, seeds, results=results, workers=workers,
-                         progress=progress)
-    measured = {(r.method, r.dataset_sha256, r.seed): r for r in rows}
+                         progress=progress, max_memory_gb=max_memory_gb)
+    # keyed by the point run for each distinct dataset: a row that failed before reading its
+    # data (a worker over the memory limit) has no dataset hash
+    stands_for = {shas[p]: p for p in distinct}
+    measured = {(r.method, r.dataset, r.seed): r for r in rows}
+    names = [m if isinstance(m, str) else m.name for m in methods]  # names or plugin classes
     records = []
     for point in points:
         _, sweep, value = parse_point(point)
         size = catalog.load_dataset(point).n_transitions if sweep == "transitions" else None
-        for method in methods:
+        for method in names:
             for seed in seeds:
-                row = measured[(method, shas[point], seed)]
+                row = measured[(method, stands_for[shas[point]], seed)]
                 records.append({"sweep": sweep, "value": value, "method": method,
                                 "seed": seed, "ok": row.ok, "ari": row.ari,
                                 "k_estimated": row.k_estimated, "k_true": row.k_true,
