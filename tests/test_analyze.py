@@ -151,6 +151,7 @@ def test_a_sweep_writes_one_row_per_point_and_resumes(tmp_path):
     assert (tmp_path / "robustness-mbbench_toy_default-mixed-v0-imbalance.png").exists()
 
 
+@pytest.mark.slow  # a worker process per point, one of them eating 2.5 GB
 def test_a_point_over_the_memory_limit_is_a_failed_row_and_the_sweep_goes_on(tmp_path):
     from mbbench.analyze.robustness import robustness
     from mbbench.benchmark.results import ResultStore
