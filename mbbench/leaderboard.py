@@ -71,12 +71,17 @@ def split_stale(rows: Sequence[ResultRow], entries: dict[str, dict[str, Any]]
     """(current, stale): a row is stale when the manifest's current version of its dataset
     (same task, preset and variant) has other bytes than the ones it was measured on, or
     when an older version of its method made it (see :func:`stale_reason`)."""
-    current = {(e.get("task"), e.get("preset"), e.get("variant")): e["sha256"]
-               for e in current_entries(entries).values()}
+    current = _current_shas(entries)
     fresh, stale = [], []
     for row in rows:
         (stale if stale_reason(row, current) else fresh).append(row)
     return fresh, stale
+
+
+def _current_shas(entries: dict[str, dict[str, Any]]) -> dict[tuple, str]:
+    """(task, preset, variant) -> sha256 of each dataset's current version in the manifest."""
+    return {(e.get("task"), e.get("preset"), e.get("variant")): e["sha256"]
+            for e in current_entries(entries).values()}
 
 
 def stale_reason(row: ResultRow, current: dict[tuple, str]) -> str | None:
@@ -292,8 +297,7 @@ def _datasets_table(entries: dict[str, dict[str, Any]]) -> list[str]:
 
 
 def _stale_table(stale: Sequence[ResultRow], manifest: dict[str, dict[str, Any]]) -> list[str]:
-    current = {(e.get("task"), e.get("preset"), e.get("variant")): e["sha256"]
-               for e in current_entries(manifest).values()}
+    current = _current_shas(manifest)
     counts: dict[tuple[str, str], int] = defaultdict(int)
     for row in stale:
         reason = stale_reason(row, current)
