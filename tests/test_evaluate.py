@@ -1,10 +1,13 @@
 import json
+import sys
 import time
 
 import numpy as np
+import pytest
 
 from mbbench.benchmark.campaign import run_benchmark
 from mbbench.benchmark.evaluate import evaluate
+from mbbench.benchmark.limits import PeakMemory
 from mbbench.benchmark.rows import ResultRow
 from mbbench.methods import ClusteringMethod
 
@@ -107,3 +110,16 @@ def test_float_integral_labels_are_accepted(toy):
 
     row = evaluate(FloatLabels, toy)
     assert row.status == "ok" and row.ari == 1.0
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self")
+def test_peak_memory_counts_heap_an_earlier_run_freed():
+    """A long-lived worker's next run reuses the heap an earlier run freed; unless that heap
+    goes back to the OS first, the run's resident size never rises and it reads as 0 MiB."""
+    def allocate():  # 64 MiB in 8 KiB arrays: glibc serves these from its heap, not mmap
+        return len([np.ones(1024) for _ in range(8192)])
+
+    allocate()  # the earlier run: its 64 MiB are freed but stay in the process's heap
+    with PeakMemory() as memory:
+        allocate()
+    assert memory.mb is not None and 48 <= memory.mb <= 128

@@ -118,6 +118,7 @@ def measure(
     start = time.perf_counter()
     try:
         with memory, time_limit(time_limit_s), _read_only(data) as frozen:
+            start = time.perf_counter()  # again: taking the memory baseline took ~10 ms
             raw = instance.fit_predict(frozen, n_clusters=n_clusters, seed=seed, **truth)
         elapsed = time.perf_counter() - start
         labels = validate_labels(raw, data)

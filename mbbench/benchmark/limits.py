@@ -5,11 +5,17 @@ and a method stuck inside one long C call when that call returns. It works in th
 of a process, which is where both the in-process evaluator and joblib's loky workers run jobs;
 elsewhere the limit is checked after the run. Peak memory is the process's peak resident set
 size (VmHWM), reset before the run via /proc/self/clear_refs, minus the resident size before.
+Before the baseline, glibc returns freed heap pages to the OS
+(``malloc_trim``): in a long-lived worker the next run otherwise reuses memory an earlier run
+freed, its resident size never rises, and it reads as using nothing (kmeans-actions on Hopper:
+3.7 MiB in a fresh process, 0.0 on its second run).
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import ctypes.util
 import signal
 import threading
 from collections.abc import Iterator
@@ -55,6 +61,18 @@ def _status_kb(field: str) -> int | None:
     return None
 
 
+def _release_free_heap() -> None:
+    """Hand glibc's free heap back to the OS (a no-op off glibc). Without ``gc.collect()``,
+    which took 0.4 s in a worker holding a loaded dataset: arrays are freed by refcount."""
+    name = ctypes.util.find_library("c")
+    if name is None:
+        return
+    try:
+        ctypes.CDLL(name).malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc: no malloc_trim
+        pass
+
+
 class PeakMemory:
     """Context manager: ``.mb`` is the extra peak resident memory of the block, in MiB."""
 
@@ -62,6 +80,7 @@ class PeakMemory:
         self.mb: float | None = None
 
     def __enter__(self) -> PeakMemory:
+        _release_free_heap()
         try:
             Path("/proc/self/clear_refs").write_text("5")  # reset VmHWM to the current RSS
             self._reset = True
