@@ -151,6 +151,16 @@ def test_a_sweep_writes_one_row_per_point_and_resumes(tmp_path):
     assert (tmp_path / "robustness-mbbench_toy_default-mixed-v0-imbalance.png").exists()
 
 
+def test_whole_dataset_points_sit_right_of_the_others_not_at_zero():
+    import pandas as pd
+
+    from mbbench.analyze.robustness import sweep_positions
+
+    length = pd.Series([0.0, 200, 100, 50, 25])  # 0: whole episodes, the longest of all
+    assert sweep_positions("length", length).tolist() == [400, 200, 100, 50, 25]
+    assert sweep_positions("imbalance", pd.Series([1.0, 50])).tolist() == [1, 50]
+
+
 @pytest.mark.slow  # a worker process per point, one of them eating 2.5 GB
 def test_a_point_over_the_memory_limit_is_a_failed_row_and_the_sweep_goes_on(tmp_path):
     from mbbench.analyze.robustness import robustness

@@ -91,14 +91,29 @@ def scaling_exponents(table: pd.DataFrame) -> dict[str, float]:
     return exponents
 
 
+#: Sweeps whose value 0 stands for the dataset as it is (all episodes, whole episodes).
+WHOLE = {"size": "all", "length": "whole"}
+
+
+def sweep_positions(sweep: str, values: pd.Series) -> pd.Series:
+    """Where each sweep value sits on the x axis: for :data:`WHOLE`'s sweeps, 0 ("as it is")
+    goes at twice the largest value, to the right of the rest on the log axis, not at 0."""
+    if sweep not in WHOLE:
+        return values
+    largest = values[values > 0].max() if (values > 0).any() else 1.0
+    return values.where(values > 0, 2 * largest)
+
+
 def _figure(part: pd.DataFrame, sweep: str, path: Path, base: str) -> None:
     plt = pyplot()
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
     runtime = sweep == "transitions"
     exponents = scaling_exponents(part) if runtime else {}
+    part = part.assign(position=sweep_positions(sweep, part["value"]))
+    part = part.sort_values("transitions" if runtime else "position", kind="stable")
     for method, curve in part.groupby("method", sort=True):
-        x = curve["transitions"] if runtime else curve["value"]
+        x = curve["transitions"] if runtime else curve["position"]
         label = f"{method} (b = {exponents[method]:.2f})" if method in exponents else method
         if runtime:
             axes[0].loglog(x, curve["time_s"], marker=".", label=label)
@@ -116,10 +131,15 @@ def _figure(part: pd.DataFrame, sweep: str, path: Path, base: str) -> None:
         axes[0].set_ylabel("ARI")
         axes[1].set_ylabel("estimated K")
         truth = part.drop_duplicates("value")
-        axes[1].plot(truth["value"], truth["k_true"], color="grey", linestyle=":",
+        axes[1].plot(truth["position"], truth["k_true"], color="grey", linestyle=":",
                      linewidth=1, label="true K")
         for ax in axes:
             ax.set_xlabel(sweep)
+            if sweep in WHOLE:
+                ax.set_xscale("log")
+                ax.set_xticks(truth["position"],
+                              [WHOLE[sweep] if v == 0 else f"{v:g}" for v in truth["value"]])
+                ax.minorticks_off()
     axes[0].legend(fontsize=7)
     fig.suptitle(f"{base}: {sweep} sweep", fontsize=9)
     fig.tight_layout()
