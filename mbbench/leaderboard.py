@@ -361,7 +361,9 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
               "Mean over seeds of the number of clusters each method returned.", ""]
     lines += _k_table(grid) + [""]
     lines += ["## Runtime", "", "Wall time of `fit_predict` (mean over seeds) / peak extra "
-              "resident memory (max over seeds).", ""]
+              "resident memory (max over seeds). Rows measured before mbbench's commit "
+              "b64f3c4 can read low (down to 0 MB): a worker's later runs reused heap its "
+              "earlier runs had freed, and their resident size never rose.", ""]
     lines += _runtime_table(grid) + [""]
     lines += ["## Beside the paper (Table 1)", "",
               "Each cell: the paper's published ARI / ours (standard preset unless marked). "
