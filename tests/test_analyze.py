@@ -174,3 +174,14 @@ def test_a_point_over_the_memory_limit_is_a_failed_row_and_the_sweep_goes_on(tmp
     hogs = [r for r in rows if r.method == "eats-memory"]
     assert hogs and all(not r.ok and "passed --max-memory 1 GB" in r.error for r in hogs)
     assert set(table["method"]) == {"kmeans-taat"}  # the failed points are in no curve
+
+
+def test_scaling_exponent_is_fitted_on_cpu_time_not_wall_time():
+    import pandas as pd
+
+    from mbbench.analyze.robustness import scaling_exponents
+
+    n = np.array([1e4, 3e4, 1e5, 3e5])
+    table = pd.DataFrame({"sweep": "transitions", "method": "m", "transitions": n,
+                          "cpu_s": 1e-4 * n, "time_s": [600.0, 3.0, 10.0, 30.0]})  # a pause
+    assert scaling_exponents(table)["m"] == pytest.approx(1.0)

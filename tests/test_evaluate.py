@@ -123,3 +123,16 @@ def test_peak_memory_counts_heap_an_earlier_run_freed():
     with PeakMemory() as memory:
         allocate()
     assert memory.mb is not None and 48 <= memory.mb <= 128
+
+
+class NapsThenAnswers(ClusteringMethod):
+    name = "naps-then-answers"
+
+    def fit_predict(self, data, n_clusters=None, seed=0):
+        time.sleep(0.5)  # wall time passes, as on a machine busy with other jobs
+        return np.zeros(data.n_episodes, dtype=int)
+
+
+def test_row_keeps_cpu_time_apart_from_wall_time(toy):
+    row = evaluate(NapsThenAnswers, toy)
+    assert row.ok and row.time_s >= 0.5 and row.cpu_s is not None and row.cpu_s < 0.25

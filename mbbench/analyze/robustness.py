@@ -5,7 +5,9 @@ datasets derived from its own episodes (``<id>@<sweep>=<value>``); every point i
 the ordinary campaign, so every point is an ordinary result row in ``--results`` (its dataset
 id holds the coordinates), stored labels and all, and an interrupted sweep resumes with the
 missing rows. The ``transitions`` sweep measures runtime and peak memory against dataset size,
-with the exponent of a power-law fit (time ~ transitions^b) per method.
+with the exponent of a power-law fit (time ~ transitions^b) per method. Its time is the
+method's CPU time (``cpu_s``; its workers run one thread each): the sweeps run beside other
+jobs, where wall time measures the machine's load as much as the method.
 """
 
 from __future__ import annotations
@@ -57,13 +59,15 @@ def robustness(dataset: str, methods: Sequence[str], seeds: Sequence[int],
                 records.append({"sweep": sweep, "value": value, "method": method,
                                 "seed": seed, "ok": row.ok, "ari": row.ari,
                                 "k_estimated": row.k_estimated, "k_true": row.k_true,
-                                "time_s": row.time_s, "peak_memory_mb": row.peak_memory_mb,
+                                "time_s": row.time_s, "cpu_s": row.cpu_s,
+                                "peak_memory_mb": row.peak_memory_mb,
                                 "transitions": size})
     frame = pd.DataFrame(records)
     table = (frame[frame["ok"]].groupby(["sweep", "value", "method"], sort=False)
              .agg(ari_mean=("ari", "mean"), ari_std=("ari", "std"),
                   k_mean=("k_estimated", "mean"), k_true=("k_true", "first"),
-                  time_s=("time_s", "mean"), peak_memory_mb=("peak_memory_mb", "max"),
+                  time_s=("time_s", "mean"), cpu_s=("cpu_s", "mean"),
+                  peak_memory_mb=("peak_memory_mb", "max"),
                   transitions=("transitions", "first"), seeds=("seed", "count"))
              .reset_index())
     # transitions budgets past the dataset's size are the whole dataset again: one point
@@ -80,13 +84,13 @@ def robustness(dataset: str, methods: Sequence[str], seeds: Sequence[int],
 
 
 def scaling_exponents(table: pd.DataFrame) -> dict[str, float]:
-    """Per method, b of time ~ transitions^b fitted on the ``transitions`` sweep (log-log)."""
-    part = table[(table["sweep"] == "transitions") & table["time_s"].notna()]
+    """Per method, b of CPU time ~ transitions^b fitted on the ``transitions`` sweep (log-log)."""
+    part = table[(table["sweep"] == "transitions") & table["cpu_s"].notna()]
     exponents = {}
     for method, points in part.groupby("method"):
         if len(points) >= 2:
             slope, _ = np.polyfit(np.log(points["transitions"].astype(float)),
-                                  np.log(points["time_s"].clip(lower=1e-6)), 1)
+                                  np.log(points["cpu_s"].clip(lower=1e-6)), 1)
             exponents[str(method)] = float(slope)
     return exponents
 
@@ -116,14 +120,14 @@ def _figure(part: pd.DataFrame, sweep: str, path: Path, base: str) -> None:
         x = curve["transitions"] if runtime else curve["position"]
         label = f"{method} (b = {exponents[method]:.2f})" if method in exponents else method
         if runtime:
-            axes[0].loglog(x, curve["time_s"], marker=".", label=label)
+            axes[0].loglog(x, curve["cpu_s"], marker=".", label=label)
             axes[1].loglog(x, curve["peak_memory_mb"].clip(lower=1), marker=".", label=method)
         else:
             axes[0].errorbar(x, curve["ari_mean"], yerr=curve["ari_std"].fillna(0),
                              marker=".", capsize=2, label=method)
             axes[1].plot(x, curve["k_mean"], marker=".", label=method)
     if runtime:
-        axes[0].set_ylabel("time (s)")
+        axes[0].set_ylabel("CPU time (s)")
         axes[1].set_ylabel("peak extra memory (MB)")
         for ax in axes:
             ax.set_xlabel("transitions")

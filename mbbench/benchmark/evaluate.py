@@ -119,8 +119,10 @@ def measure(
     try:
         with memory, time_limit(time_limit_s), _read_only(data) as frozen:
             start = time.perf_counter()  # again: taking the memory baseline took ~10 ms
+            cpu_start = time.process_time()
             raw = instance.fit_predict(frozen, n_clusters=n_clusters, seed=seed, **truth)
         elapsed = time.perf_counter() - start
+        cpu = time.process_time() - cpu_start
         labels = validate_labels(raw, data)
     except TimeLimitExceeded as exc:
         return _failed(row, str(exc), time.perf_counter() - start)
@@ -133,6 +135,7 @@ def measure(
     apply_scores(row, data, labels)
     row.status = "ok"
     row.time_s = elapsed
+    row.cpu_s = cpu
     row.peak_memory_mb = memory.mb
     return Outcome(row, labels)
 

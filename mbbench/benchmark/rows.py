@@ -48,7 +48,8 @@ class ResultRow:
     k_true: int | None = None
     label_level: str | None = None  # "episode" or "transition"
     labels_sha256: str | None = None  # of the stored labels (see mbbench.benchmark.labels)
-    time_s: float | None = None
+    time_s: float | None = None  # wall time of fit_predict
+    cpu_s: float | None = None  # its process CPU time: the same on a busy machine, wall is not
     peak_memory_mb: float | None = None
     # kind "downstream": how the policies were trained (part of the identity) and what they
     # scored (Multi, Uni*, Uni-offline, Oracle Uni*, every cluster's policy and curve)
