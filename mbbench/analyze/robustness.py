@@ -97,6 +97,8 @@ def scaling_exponents(table: pd.DataFrame) -> dict[str, float]:
 
 #: Sweeps whose value 0 stands for the dataset as it is (all episodes, whole episodes).
 WHOLE = {"size": "all", "length": "whole"}
+#: Sweeps whose values grow geometrically: drawn on a log axis.
+LOG_AXIS = {"imbalance", "size", "length"}
 
 
 def sweep_positions(sweep: str, values: pd.Series) -> pd.Series:
@@ -139,11 +141,11 @@ def _figure(part: pd.DataFrame, sweep: str, path: Path, base: str) -> None:
                      linewidth=1, label="true K")
         for ax in axes:
             ax.set_xlabel(sweep)
-            if sweep in WHOLE:
+            if sweep in LOG_AXIS:
                 ax.set_xscale("log")
-                ax.set_xticks(truth["position"],
-                              [WHOLE[sweep] if v == 0 else f"{v:g}" for v in truth["value"]])
-                ax.minorticks_off()
+            ax.set_xticks(truth["position"], [WHOLE[sweep] if sweep in WHOLE and v == 0
+                                              else f"{v:g}" for v in truth["value"]])
+            ax.minorticks_off()
     axes[0].legend(fontsize=7)
     fig.suptitle(f"{base}: {sweep} sweep", fontsize=9)
     fig.tight_layout()
