@@ -118,7 +118,7 @@ def measure(
     start = time.perf_counter()
     try:
         with memory, time_limit(time_limit_s), _read_only(data) as frozen:
-            start = time.perf_counter()  # again: taking the memory baseline took ~10 ms
+            start = time.perf_counter()  # again: the memory baseline is not the method's time
             cpu_start = time.process_time()
             raw = instance.fit_predict(frozen, n_clusters=n_clusters, seed=seed, **truth)
         elapsed = time.perf_counter() - start
