@@ -424,6 +424,30 @@ def test_a_lengthened_recipe_continues_the_finished_training(tmp_path, override_
         train_seed(TrainJob("hopper", "smoke", 0, str(tmp_path)))
 
 
+@pytest.mark.slow
+def test_a_cut_off_training_without_its_resume_files_starts_afresh(tmp_path, override_recipe):
+    """A seed folder that arrives without ``resume/`` (it is never committed) cannot continue
+    its curve: a partial record is retrained from step 0 with one curve, not two; a finished
+    record whose budget grew is refused."""
+    import shutil
+
+    from mbbench.generate.train import PROGRESS, TrainJob, train_seed
+
+    override_recipe("hopper", "smoke", eval_episodes=1, train_steps=2048)
+    full = train_seed(TrainJob("hopper", "smoke", 0, str(tmp_path)))
+    cut = {**full, "done": False, "checkpoints": full["checkpoints"][:2]}
+    (tmp_path / PROGRESS).write_text(json.dumps(cut))
+    shutil.rmtree(tmp_path / "resume")
+    again = train_seed(TrainJob("hopper", "smoke", 0, str(tmp_path)))
+    steps = [c["step"] for c in again["checkpoints"]]
+    assert again["done"] and again["resumed_at"] == []
+    assert steps == [c["step"] for c in full["checkpoints"]]
+    shutil.rmtree(tmp_path / "resume")
+    override_recipe("hopper", "smoke", eval_episodes=1, train_steps=4096)
+    with pytest.raises(MbbenchError, match="resume/ is missing, so the training cannot continue"):
+        train_seed(TrainJob("hopper", "smoke", 0, str(tmp_path)))
+
+
 def test_dataset_metadata_names_the_algorithm_that_trained_its_policies():
     from mbbench.generate.mix import _metadata
 

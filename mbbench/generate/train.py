@@ -77,9 +77,9 @@ def train_seed(job: TrainJob) -> dict[str, Any]:
     task = get_task(job.task)
     recipe = task.recipe(job.preset)
     if record is not None:
-        record = _extend_or_reuse(record, recipe.train_steps, directory)
-        if record.get("done"):
-            return record
+        record = _record_to_continue(record, recipe.train_steps, directory)
+    if record is not None and record.get("done"):
+        return record
     if record is None:
         record = {"task": task.name, "preset": job.preset, "seed": job.seed,
                   "algorithm": recipe.algorithm, "env_id": task.env_id,
@@ -100,6 +100,26 @@ def train_seed(job: TrainJob) -> dict[str, Any]:
         checkpointer.close()
         env.close()
     return record
+
+
+def _record_to_continue(record: dict[str, Any], train_steps: int, directory: Path
+                        ) -> dict[str, Any] | None:
+    """The record the run goes on with, or None to train afresh.
+
+    A record continues only together with the resume files it was written beside. Without
+    them (``resume/`` is never committed, see ``zoo/training``, so a seed cut off on another
+    machine arrives without it) a fresh model would append a second step-0 curve to the old
+    record; the cut-off record is dropped instead. A finished record whose budget grew cannot
+    be continued without them, and is refused rather than silently retrained."""
+    finished = bool(record.get("done"))
+    record = _extend_or_reuse(record, train_steps, directory)
+    if record.get("done") or (directory / "resume" / "model.zip").is_file():
+        return record
+    if finished:
+        raise MbbenchError(f"{directory}: the recipe asks for {train_steps:,} steps, more than "
+                           f"were trained, but resume/ is missing, so the training cannot "
+                           f"continue; move the folder away to train afresh")
+    return None
 
 
 def _extend_or_reuse(record: dict[str, Any], train_steps: int, directory: Path
