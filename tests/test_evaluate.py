@@ -136,3 +136,31 @@ class NapsThenAnswers(ClusteringMethod):
 def test_row_keeps_cpu_time_apart_from_wall_time(toy):
     row = evaluate(NapsThenAnswers, toy)
     assert row.ok and row.time_s >= 0.5 and row.cpu_s is not None and row.cpu_s < 0.25
+
+
+class CountsThreads(ClusteringMethod):
+    """Records how many threads its BLAS/OpenMP pools and torch would use."""
+
+    name = "counts-threads"
+    seen: dict = {}
+
+    def fit_predict(self, data, n_clusters=None, seed=0):
+        import torch
+        from threadpoolctl import threadpool_info
+        CountsThreads.seen = {"torch": torch.get_num_threads(),
+                              "pools": {pool["num_threads"] for pool in threadpool_info()}}
+        return np.zeros(data.n_episodes, dtype=int)
+
+
+def test_a_method_runs_on_one_thread_and_the_caller_keeps_its_own(toy):
+    """A lone worker gets a thread per core; on a busy machine those threads wait for each
+    other, and the row's time measures the load rather than the method."""
+    torch = pytest.importorskip("torch")
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        assert evaluate(CountsThreads, toy).ok
+        assert CountsThreads.seen == {"torch": 1, "pools": {1}}
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)

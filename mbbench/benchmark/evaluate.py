@@ -20,7 +20,7 @@ import numpy as np
 
 from mbbench import catalog
 from mbbench.benchmark.labels import labels_sha256
-from mbbench.benchmark.limits import PeakMemory, TimeLimitExceeded, time_limit
+from mbbench.benchmark.limits import PeakMemory, TimeLimitExceeded, one_thread, time_limit
 from mbbench.benchmark.rows import ResultRow
 from mbbench.data import CANONICAL_ORDER, Trajectories
 from mbbench.errors import MbbenchError
@@ -117,7 +117,7 @@ def measure(
     memory = PeakMemory()
     start = time.perf_counter()
     try:
-        with memory, time_limit(time_limit_s), _read_only(data) as frozen:
+        with memory, one_thread(), time_limit(time_limit_s), _read_only(data) as frozen:
             start = time.perf_counter()  # again: the memory baseline is not the method's time
             cpu_start = time.process_time()
             raw = instance.fit_predict(frozen, n_clusters=n_clusters, seed=seed, **truth)

@@ -9,6 +9,8 @@ Before the baseline, glibc returns freed heap pages to the OS
 (``malloc_trim``): in a long-lived worker the next run otherwise reuses memory an earlier run
 freed, its resident size never rises, and it reads as using nothing (kmeans-actions on Hopper:
 3.7 MiB in a fresh process, 0.0 on its second run).
+A method runs on one thread (:func:`one_thread`), so that its time measures the method and not
+how many cores the machine had free.
 """
 
 from __future__ import annotations
@@ -18,9 +20,12 @@ import ctypes
 import ctypes.util
 import functools
 import signal
+import sys
 import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
+
+from threadpoolctl import threadpool_limits
 
 
 class TimeLimitExceeded(Exception):
@@ -50,6 +55,24 @@ def time_limit(seconds: float | None) -> Iterator[None]:
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
+
+
+@contextlib.contextmanager
+def one_thread() -> Iterator[None]:
+    """Run the block with one thread in every thread pool: BLAS and OpenMP (threadpoolctl)
+    and torch's, where the method loaded torch. A lone worker otherwise gets a thread per core
+    (joblib's default), and on a machine busy with other jobs its threads wait for each other:
+    pg-kmeans on 10k Hopper transitions took 37 s of CPU time so, against 0.9 s on one thread."""
+    torch = sys.modules.get("torch")
+    threads = torch.get_num_threads() if torch is not None else None
+    with threadpool_limits(limits=1):
+        if torch is not None:
+            torch.set_num_threads(1)
+        try:
+            yield
+        finally:
+            if torch is not None:
+                torch.set_num_threads(threads)
 
 
 def _status_kb(field: str) -> int | None:
