@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import platform
 import subprocess
 from datetime import UTC, datetime
 from importlib.metadata import PackageNotFoundError, version
@@ -31,6 +32,25 @@ def package_versions(packages: tuple[str, ...] = PACKAGES) -> dict[str, str]:
         except PackageNotFoundError:
             versions[name] = "not installed"
     return versions
+
+
+@functools.cache
+def machine() -> dict[str, str]:
+    """The CPU a dataset was rolled out on, as torch's kernels see it. Rollouts are chaotic, so
+    the last-bit differences between torch's AVX2 and AVX512 kernels grow into other episodes:
+    a dataset rebuilds bit for bit only where ``torch_cpu_capability`` matches."""
+    import torch  # here, not at import: result rows need no torch
+
+    model = next((line.split(":", 1)[1].strip() for line in _cpuinfo().splitlines()
+                  if line.startswith("model name")), platform.machine())
+    return {"cpu": model, "torch_cpu_capability": torch.backends.cpu.get_cpu_capability()}
+
+
+def _cpuinfo() -> str:
+    try:
+        return Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return ""
 
 
 @functools.cache

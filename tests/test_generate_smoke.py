@@ -134,6 +134,7 @@ def test_zoo_round_trip_and_tampered_policies(hopper_smoke, tmp_path):
     out = run_cli(generate_cmd("hopper", tmp_path / "work", "--from-zoo", str(zoo)), root)
     assert out.returncode == 0, out.stderr[-2000:]
     assert generated_shas(root, "hopper") == generated_shas(base / "minari", "hopper")
+    assert "matches no dataset published" not in out.stdout
     # a tampered policy is refused with a one-line error and the datasets stay as they were
     weights = zoo / (doc["policies"][3]["path"] + ".pt")
     weights.write_bytes(weights.read_bytes() + b"\0")

@@ -8,7 +8,9 @@ from mbbench.d4rl_io import write_npz
 from mbbench.errors import MbbenchError
 from mbbench.generate import manifest
 from mbbench.generate.mix import mix_task
+from mbbench.generate.pipeline import unpublished
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
+from mbbench.provenance import machine
 from mbbench.tasks import VARIANTS
 
 
@@ -81,4 +83,22 @@ def test_a_changed_dataset_gets_the_next_version(tmp_path, datasets_root, monkey
     local = manifest.read_manifest()
     assert local["mbbench/toy/smoke-mixed-v0"]["superseded_by"] == "mbbench/toy/smoke-mixed-v1"
     assert local["mbbench/toy/smoke-mixed-v1"]["collected_tiers"]["gaps"]
+    assert local["mbbench/toy/smoke-mixed-v1"]["built_on"] == machine()
     assert not np.isnan(local["mbbench/toy/smoke-mixed-v1"]["collected_tiers"]["gaps"]).any()
+
+
+def test_a_zoo_rebuild_that_matches_no_published_bytes_is_named_with_the_stack(tmp_path):
+    zoo_manifest = tmp_path / "datasets.json"
+    manifest.update_manifest({"mbbench/pen/standard-mixed-v1": entry("aaa"),
+                              "mbbench/pen/standard-noisy-v1": {
+                                  **entry("bbb"), "built_on": {"torch_cpu_capability": "AVX512"}}},
+                             zoo_manifest)
+    warnings = unpublished({"mbbench/pen/standard-mixed-v1": "aaa",
+                            "mbbench/pen/standard-noisy-v2": "zzz"}, zoo_manifest)
+    assert len(warnings) == 1
+    assert "mbbench/pen/standard-noisy-v2 matches no dataset published" in warnings[0]
+    assert "mujoco " in warnings[0] and "pyproject.toml" in warnings[0]
+    assert f"torch CPU kernels here: {machine()['torch_cpu_capability']}" in warnings[0]
+    assert "the published one's: AVX512" in warnings[0]
+    unrecorded = unpublished({"mbbench/pen/standard-mixed-v2": "zzz"}, zoo_manifest)
+    assert "the published one's: unrecorded" in unrecorded[0]

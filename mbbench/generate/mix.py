@@ -27,7 +27,7 @@ from mbbench.generate.collect import first_episode_seed
 from mbbench.generate.envs import register_task_envs
 from mbbench.generate.selection import tier_check
 from mbbench.generate.variants import build_variant
-from mbbench.provenance import GENERATOR_PACKAGES, git_commit, package_versions
+from mbbench.provenance import GENERATOR_PACKAGES, git_commit, machine, package_versions
 from mbbench.tasks import MIX_SEED, TIER_TARGETS, VARIANTS, dataset_name, get_task
 
 
@@ -62,7 +62,7 @@ def mix_task(task_name: str, preset: str, selection: dict, collected: list[dict]
             data, dataset_name(task_name, preset, variant), known,
             _description(task_name, preset, variant),
             {"task": task_name, "preset": preset, "variant": variant,
-             **tier_summary(selection, held)})
+             **tier_summary(selection, held), "built_on": machine()})
         outputs[target] = sha
     write_json_atomic(record_file, {"inputs": inputs, "outputs": outputs,
                                     "collected_tiers": held})

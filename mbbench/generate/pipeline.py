@@ -40,6 +40,7 @@ from mbbench.generate.selection import (
 from mbbench.generate.train import TrainJob, read_progress, train_seed
 from mbbench.generate.zoo import export_to_zoo, selection_from_zoo
 from mbbench.parallel import completed, run_parallel
+from mbbench.provenance import GENERATOR_PACKAGES, machine, package_versions
 from mbbench.tasks import TASKS, check_preset, get_task
 
 STAGES = ("train", "select", "collect", "mix")
@@ -119,6 +120,9 @@ def generate(gen: Generation, report=print) -> dict[str, dict[str, str]]:
             outputs[task] = _mix(gen, task)
             for dataset, sha in outputs[task].items():
                 report(f"{dataset}  sha256 {sha}")
+            if gen.from_zoo is not None:
+                for line in unpublished(outputs[task], gen.from_zoo / manifest.FILENAME):
+                    report(line)
             held = read_json(gen.folder(task) / "mix.json").get("collected_tiers")
             if held is not None:
                 report(f"{task}: {format_collected_tiers(held)}")
@@ -128,6 +132,30 @@ def generate(gen: Generation, report=print) -> dict[str, dict[str, str]]:
                                                 gen.export_zoo / manifest.FILENAME)
                 report(f"{task}: dataset hashes added to {path}")
     return outputs
+
+
+def unpublished(outputs: dict[str, str], zoo_manifest: Path) -> list[str]:
+    """Warnings for datasets rebuilt from a zoo whose bytes match none of its published
+    versions, naming the two things that decide the bytes: the simulator stack (pinned in
+    ``pyproject.toml``; MuJoCo 4.1 steps differently from 4.0.1) and the CPU kernels torch
+    picks (AVX2 and AVX512 differ in the last bit, and rollouts amplify it)."""
+    entries = manifest.read_manifest(zoo_manifest)
+    published = {entry["sha256"] for entry in entries.values()}
+    stack = ", ".join(f"{name} {v}" for name, v in package_versions(GENERATOR_PACKAGES).items())
+    here = machine()["torch_cpu_capability"]
+    warnings = []
+    for dataset, sha in outputs.items():
+        if sha in published:
+            continue
+        name = manifest.split_version(dataset)[0]
+        built = sorted({e.get("built_on", {}).get("torch_cpu_capability", "unrecorded")
+                        for i, e in entries.items()
+                        if manifest.split_version(i)[0] == name and "superseded_by" not in e})
+        warnings.append(f"warning: {dataset} matches no dataset published in {zoo_manifest}, so "
+                        f"it got a new version. Installed: {stack} (pyproject.toml pins the "
+                        f"zoo's); torch CPU kernels here: {here}, the published one's: "
+                        f"{', '.join(built) or 'none'}")
+    return warnings
 
 
 def _train(gen: Generation) -> None:
