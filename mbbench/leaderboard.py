@@ -424,7 +424,8 @@ def render_figure(rows: Sequence[ResultRow], path: str | Path) -> Path:
 
 def _analysis_files(out_dir: Path) -> list[tuple[str, str]]:
     """(path relative to the board, title) of the analysis outputs under ``out_dir/analyses``
-    worth a link: the paper analyses' page, the uni-vs-multi and robustness figures."""
+    worth a link: the paper analyses' page, the uni-vs-multi and robustness figures, and the
+    checks of the board on a rebuild of a dataset (``rebuild-check-<task>.md``)."""
     folder = out_dir / ANALYSES_FOLDER
     found = [(folder / "README.md", "The paper's analyses on our datasets (Table 2 beside the "
                                     "paper's, Observation 1, WLLN, MCS success against g, "
@@ -433,6 +434,9 @@ def _analysis_files(out_dir: Path) -> list[tuple[str, str]]:
               for path in sorted(folder.glob("uni-vs-multi-*.png"))]
     found += [(path, f"Robustness: {path.stem.removeprefix('robustness-')}")
               for path in sorted(folder.glob("robustness-*.png"))]
+    found += [(path, f"Rebuild check: {path.stem.removeprefix('rebuild-check-')} (the board on "
+                     "a rebuild of its datasets with other bytes)")
+              for path in sorted(folder.glob("rebuild-check-*.md"))]
     return [(path.relative_to(out_dir).as_posix(), title) for path, title in found
             if path.is_file()]
 

@@ -102,10 +102,13 @@ def test_the_board_links_the_analyses_beside_it(results, tmp_path):
     (out / "analyses").mkdir()
     (out / "analyses" / "README.md").write_text("# analyses\n")
     (out / "analyses" / "uni-vs-multi-hopper.png").write_bytes(b"png")
+    (out / "analyses" / "rebuild-check-pen.md").write_text("# rebuild\n")
     assert main(["leaderboard", "--results", str(results), "--out", str(out)]) == 0
     text = (out / "README.md").read_text()
     assert "## Analyses" in text and "](analyses/README.md)" in text
     assert "* [Uni vs multi (appendix A): hopper](analyses/uni-vs-multi-hopper.png)" in text
+    assert "* [Rebuild check: pen (the board on a rebuild" in text
+    assert "](analyses/rebuild-check-pen.md)" in text
 
 
 def test_leaderboard_errors(tmp_path):
