@@ -36,9 +36,10 @@ def package_versions(packages: tuple[str, ...] = PACKAGES) -> dict[str, str]:
 
 @functools.cache
 def machine() -> dict[str, str]:
-    """The CPU a dataset was rolled out on, as torch's kernels see it. Rollouts are chaotic, so
-    the last-bit differences between torch's AVX2 and AVX512 kernels grow into other episodes:
-    a dataset rebuilds bit for bit only where ``torch_cpu_capability`` matches."""
+    """The CPU a dataset was rolled out on, as torch's kernels see it. Rollouts are chaotic:
+    torch's kernel sets (AVX2, AVX512, default) round the policies' actions differently in the
+    last bit and the episodes drift apart (``ATEN_CPU_CAPABILITY=default`` on an AVX2 machine
+    gives other bytes), so a rebuild can only match where ``torch_cpu_capability`` does."""
     import torch  # here, not at import: result rows need no torch
 
     model = next((line.split(":", 1)[1].strip() for line in _cpuinfo().splitlines()

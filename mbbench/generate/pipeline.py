@@ -137,8 +137,8 @@ def generate(gen: Generation, report=print) -> dict[str, dict[str, str]]:
 def unpublished(outputs: dict[str, str], zoo_manifest: Path) -> list[str]:
     """Warnings for datasets rebuilt from a zoo whose bytes match none of its published
     versions, naming the two things that decide the bytes: the simulator stack (pinned in
-    ``pyproject.toml``; MuJoCo 4.1 steps differently from 4.0.1) and the CPU kernels torch
-    picks (AVX2 and AVX512 differ in the last bit, and rollouts amplify it)."""
+    ``pyproject.toml``; MuJoCo 4.1 steps differently from 4.0.1) and the kernel set torch
+    picks for the CPU (see :func:`~mbbench.provenance.machine`)."""
     entries = manifest.read_manifest(zoo_manifest)
     published = {entry["sha256"] for entry in entries.values()}
     stack = ", ".join(f"{name} {v}" for name, v in package_versions(GENERATOR_PACKAGES).items())
