@@ -195,9 +195,10 @@ def _cmd_analyze(args: argparse.Namespace) -> None:
                            _results_files(args.results) if args.results is not None else [],
                            per_behaviour=args.actions_per_behaviour,
                            pair_actions=args.pair_actions, runs=args.runs, z=args.z,
-                           command=" ".join(["mbbench analyze paper --dataset", ",".join(datasets),
-                                             *(["--results", *args.results]
-                                               if args.results is not None else [])]))
+                           options="".join(f" {a}" for a in (["--results", *args.results]
+                                                              if args.results is not None
+                                                              else [])),
+                           update=args.update)
     print(f"wrote {target}")
 
 
@@ -357,6 +358,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="sampled actions per behaviour for Observation 1's distances")
     p.add_argument("--runs", type=int, default=100, help="MCS searches per g")
     p.add_argument("--z", type=int, default=20_000, help="subsets per MCS search")
+    p.add_argument("--update", action="store_true",
+                   help="paper: redo only the given datasets' tasks and keep the other tasks' "
+                        "rows already in OUT (one task whose dataset got a new version)")
     p.add_argument("--method", help="robustness: method name(s), comma-separated")
     p.add_argument("--sweeps", default="all",
                    help="robustness: imbalance, noise, size, length, behaviours, transitions")

@@ -6,6 +6,9 @@ import numpy as np
 import pytest
 
 from mbbench.analyze import paper
+from mbbench.analyze.report import analyze_paper
+from mbbench.catalog import canonical_id
+from mbbench.errors import MbbenchError
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
 
 
@@ -57,6 +60,35 @@ def test_the_command_writes_every_table_and_figure(tmp_path):
                  "tsne-toy.png"):
         assert (out / name).stat().st_size > 0, name
     assert "| toy | " in (out / "README.md").read_text()
+
+
+def test_update_redoes_one_task_and_keeps_the_others(tmp_path):
+    import pandas as pd
+
+    from mbbench.cli import main
+
+    out = tmp_path / "analyses"
+    small = ["--out", str(out), "--actions-per-behaviour", "200", "--pair-actions", "100",
+             "--runs", "3", "--z", "500"]
+    assert main(["analyze", "paper", "--dataset", "toy", "--update", *small]) == 2  # nothing yet
+    assert main(["analyze", "paper", "--dataset", "toy", *small]) == 0
+    first = pd.read_csv(out / "mcs.csv")
+    assert main(["analyze", "paper", "--dataset", "toy-noisy", "--update", *small]) == 0
+    both = pd.read_csv(out / "mcs.csv")
+    assert set(both["task"]) == {"toy", "toy-noisy"}
+    pd.testing.assert_frame_equal(both[both["task"] == "toy"].reset_index(drop=True), first)
+    readme = (out / "README.md").read_text()
+    assert "| toy | " in readme and "| toy-noisy | " in readme
+    ids = ",".join(canonical_id(name) for name in ("toy", "toy-noisy"))
+    assert f"`mbbench analyze paper --dataset {ids}`" in readme  # the command that remakes both
+    # redoing a task replaces its rows instead of adding a second copy
+    assert main(["analyze", "paper", "--dataset", "toy", "--update", *small]) == 0
+    assert len(pd.read_csv(out / "mcs.csv")) == len(both)
+    # tables from before the dataset column cannot be extended
+    (out / "wlln.csv").write_text(pd.read_csv(out / "wlln.csv").drop(columns="dataset")
+                                  .to_csv(index=False))
+    with pytest.raises(MbbenchError, match="no task and dataset columns"):
+        analyze_paper(["toy"], out, update=True)
 
 
 @pytest.fixture

@@ -5,6 +5,7 @@ Layout of ``out`` (default ``leaderboard/analyses``): ``separation.csv`` (Table 
 ``observation1.csv`` + ``observation1.png`` (the ratio curves) + ``observation1-<task>.png``
 (the 5% matrices), ``wlln.csv`` + ``wlln.png``, ``mcs.csv`` + ``mcs.png``, ``tsne-<task>.png``
 (TAAT embedding by true label and by each method's stored labels, seed 0), ``README.md``.
+Every CSV row ends with its ``task`` and ``dataset``, which ``--update`` needs to redo one task.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from mbbench.atomic import write_text_atomic
 from mbbench.benchmark.labels import LabelStore
 from mbbench.benchmark.results import ResultStore
 from mbbench.data import Trajectories
+from mbbench.errors import MbbenchError
 from mbbench.features import taat
 from mbbench.figures import pyplot, save_figure
 
@@ -39,28 +41,43 @@ PAPER_TABLE2 = {
 SCORES = ("silhouette", "calinski_harabasz", "davies_bouldin")
 
 
+TABLES = ("separation", "observation1", "wlln", "mcs")
+
+
 def analyze_paper(datasets: Sequence[str], out: str | Path, results: Sequence[str | Path] = (),
                   per_behaviour: int = 5000, pair_actions: int = 2000, runs: int = 100,
                   z: int = 20_000, report: Callable[[str], None] = print,
-                  command: str = "mbbench analyze paper") -> Path:
-    """Run every analysis on every dataset; write the CSVs, figures and README to ``out``
-    (``command``: the command line the README names as its source)."""
+                  options: str = "", update: bool = False) -> Path:
+    """Run every analysis on every dataset; write the CSVs, figures and README to ``out``.
+
+    With ``update`` the other tasks' rows already in ``out`` are kept, so one task whose
+    dataset got a new version is redone alone (every dataset need not rebuild on one
+    machine). The README names the command that remakes it all: the datasets of every row,
+    then ``options`` (the rest of the command line)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    tables: dict[str, list[pd.DataFrame]] = {k: [] for k in ("separation", "observation1",
-                                                              "wlln", "mcs")}
+    earlier = _earlier_tables(out) if update else None
+    tables: dict[str, list[pd.DataFrame]] = {k: [] for k in TABLES}
     for dataset in datasets:
         data = catalog.load_dataset(dataset)
         name = _name(data)
         report(f"{name}: separation, Observation 1, WLLN, MCS success, t-SNE")
-        tables["separation"].append(paper.separation(data, per_behaviour).assign(task=name))
+        tag = {"task": name, "dataset": dataset}
+        tables["separation"].append(paper.separation(data, per_behaviour).assign(**tag))
         curve, matrix = paper.observation_1(data, pair_actions)
-        tables["observation1"].append(curve.assign(task=name))
+        tables["observation1"].append(curve.assign(**tag))
         _matrix_figure(matrix, out / f"observation1-{name}.png", name)
-        tables["wlln"].append(paper.wlln(data).assign(task=name))
-        tables["mcs"].append(paper.mcs_success(data, runs=runs, z=z).assign(task=name))
+        tables["wlln"].append(paper.wlln(data).assign(**tag))
+        tables["mcs"].append(paper.mcs_success(data, runs=runs, z=z).assign(**tag))
         _tsne_figure(data, _stored_labels(data, results), out / f"tsne-{name}.png", name)
     frames = {k: pd.concat(v, ignore_index=True) for k, v in tables.items()}
+    if earlier is not None:
+        redone = set(frames["separation"]["task"])
+        frames = {k: pd.concat([earlier[k][~earlier[k]["task"].isin(redone)], frames[k]],
+                               ignore_index=True).sort_values("task", kind="stable")
+                  for k in TABLES}
+    ids = ",".join(dict.fromkeys(frames["separation"].sort_values("task")["dataset"]))
+    command = f"mbbench analyze paper --dataset {ids}{options}"
     for key, frame in frames.items():
         write_text_atomic(out / f"{key}.csv", frame.to_csv(index=False))
     _curves_figure(frames["observation1"], "percentile", "ratio",
@@ -73,6 +90,22 @@ def analyze_paper(datasets: Sequence[str], out: str | Path, results: Sequence[st
     target = out / "README.md"
     write_text_atomic(target, _readme(frames, per_behaviour, pair_actions, runs, z, command))
     return target
+
+
+def _earlier_tables(out: Path) -> dict[str, pd.DataFrame]:
+    """The tables an earlier ``analyze paper`` wrote to ``out``, for ``update`` to extend."""
+    frames = {}
+    for key in TABLES:
+        path = out / f"{key}.csv"
+        if not path.is_file():
+            raise MbbenchError(f"--update: {path} does not exist; run `mbbench analyze paper` "
+                               "on every dataset first")
+        frame = pd.read_csv(path)
+        if not {"task", "dataset"} <= set(frame.columns):
+            raise MbbenchError(f"--update: {path} has no task and dataset columns (written by "
+                               "an older mbbench); run `mbbench analyze paper` on every dataset")
+        frames[key] = frame
+    return frames
 
 
 def _name(data: Trajectories) -> str:
