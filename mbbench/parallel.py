@@ -153,11 +153,14 @@ def _pool_pass(func, queue: list, workers: int, max_memory_gb: float | None) -> 
         raise
 
 
+_MEMORY_STOP = "worker stopped: its resident memory passed --max-memory {:g} GB"
+
+
 def describe_crash(exc: BaseException, max_memory_gb: float | None = None) -> str:
     """A one-line reason from loky's error (which names the workers' exit codes)."""
     text = str(exc)
     if str(MEMORY_EXIT_CODE) in re.findall(r"EXIT\((\d+)\)", text):
-        return (f"worker stopped: its resident memory passed --max-memory {max_memory_gb:g} GB")
+        return _MEMORY_STOP.format(max_memory_gb)
     signals = [int(s) for s in re.findall(r"\(-(\d+)\)", text)]
     if signals:
         number = signals[0]
@@ -168,6 +171,14 @@ def describe_crash(exc: BaseException, max_memory_gb: float | None = None) -> st
     if codes:
         return f"worker exited with code {codes[0]} before returning"
     return f"worker process died before returning ({type(exc).__name__})"
+
+
+def memory_stop_limit(reason: str | None) -> float | None:
+    """The ``--max-memory`` limit in GB that stopped a job, from :func:`describe_crash`'s
+    reason (None for any other failure)."""
+    pattern = re.escape(_MEMORY_STOP).replace(re.escape("{:g}"), r"([0-9.e+-]+)")
+    match = re.fullmatch(pattern, reason or "")
+    return float(match.group(1)) if match else None
 
 
 def _start_watchdog(max_memory_gb: float | None) -> None:

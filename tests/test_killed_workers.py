@@ -10,7 +10,14 @@ from mbbench.benchmark.campaign import run_benchmark
 from mbbench.benchmark.results import ResultStore
 from mbbench.errors import MbbenchError
 from mbbench.methods import ClusteringMethod
-from mbbench.parallel import Crashed, completed, describe_crash, run_parallel
+from mbbench.parallel import (
+    MEMORY_EXIT_CODE,
+    Crashed,
+    completed,
+    describe_crash,
+    memory_stop_limit,
+    run_parallel,
+)
 
 pytestmark = pytest.mark.slow  # worker processes are started and killed
 
@@ -50,11 +57,33 @@ def test_a_killed_worker_is_a_failed_row_and_a_rerun_retries_only_it(tmp_path):
 
 
 def test_the_memory_limit_stops_a_runaway_job_before_the_os_does(tmp_path):
-    rows = run_benchmark([EatsMemory, "kmeans-taat"], ["toy"], [0], results=None, workers=1,
+    results = tmp_path / "r.jsonl"
+    rows = run_benchmark([EatsMemory, "kmeans-taat"], ["toy"], [0], results=results, workers=1,
                          max_memory_gb=1.0, progress=False)
     by_method = {r.method: r for r in rows}
     assert "passed --max-memory 1 GB" in by_method["eats-memory"].error
     assert by_method["kmeans-taat"].ok
+    # a rerun under the same or a lower limit would be stopped again: nothing is rerun
+    for limit in (1.0, 0.5):
+        again = run_benchmark([EatsMemory, "kmeans-taat"], ["toy"], [0], results=results,
+                              workers=1, max_memory_gb=limit, progress=False)
+        assert all(r.cached for r in again) and len(ResultStore(results).read()) == 2
+
+
+def test_only_a_higher_memory_limit_retries_a_job_it_stopped():
+    from mbbench.benchmark.campaign import _stopped_again
+    from mbbench.benchmark.rows import ResultRow
+
+    class Stopped(Exception):
+        def __str__(self):
+            return f"A worker terminated abruptly (EXIT({MEMORY_EXIT_CODE}))"
+
+    reason = describe_crash(Stopped(), 2.5)
+    assert memory_stop_limit(reason) == 2.5
+    assert memory_stop_limit("worker killed by signal 9 (SIGKILL)") is None
+    row = ResultRow(method="m", dataset="d", seed=0, status="failed", error=reason)
+    assert _stopped_again(row, 2.5) and _stopped_again(row, 1.0)
+    assert not _stopped_again(row, 6.0) and not _stopped_again(row, None)
 
 
 def _square_or_die(x):

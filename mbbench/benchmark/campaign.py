@@ -15,7 +15,7 @@ from mbbench.benchmark.rows import ResultRow
 from mbbench.errors import MbbenchError
 from mbbench.methods.base import ClusteringMethod, coerce_params
 from mbbench.methods.registry import get_method
-from mbbench.parallel import Crashed, run_parallel
+from mbbench.parallel import Crashed, memory_stop_limit, run_parallel
 
 DEFAULT_RESULTS = Path("runs/results.jsonl")
 
@@ -62,7 +62,9 @@ def run_benchmark(
 ) -> list[ResultRow]:
     """Evaluate every (method, dataset, seed); return the rows of this run, cached ones too.
 
-    Rows already in ``results`` with status ok are not recomputed unless ``force``; every new
+    Rows already in ``results`` with status ok are not recomputed unless ``force``, nor are
+    rows of jobs the memory watchdog stopped at a limit no higher than ``max_memory_gb`` (they
+    would pass it again: a resumed sweep does not rerun DBSCAN's 6 GB graphs); every new
     row is appended to ``results`` as soon as it arrives, after its labels are written to the
     store's ``.labels`` folder (None: keep rows in memory only). A job whose worker process
     dies (``workers > 1`` or ``max_memory_gb``) becomes a failed row naming why.
@@ -73,8 +75,9 @@ def run_benchmark(
     shas = {d: dataset_sha256(d) for d in ids}
     store = ResultStore(results) if results is not None else None
     label_store = LabelStore(results) if results is not None else None
-    done = {} if store is None or force else {r.identity(): r for r in store.read() if r.ok}
-    jobs, rows = [], []
+    done = {} if store is None or force else {r.identity(): r for r in store.read()
+                                              if r.ok or _stopped_again(r, max_memory_gb)}
+    jobs, rows, planned_rows = [], [], {}
     for cls in classes:
         method_params = params.get(cls.name, {})
         instance = cls(**method_params)
@@ -89,11 +92,18 @@ def run_benchmark(
                 # The class itself travels to the worker, so methods registered at run time (in
                 # a script or a test) work there too; joblib pickles importable ones by name.
                 jobs.append(Job(cls, dataset, seed, method_params, time_limit))
+                planned_rows[cls.name, dataset, seed] = planned
     for outcome in run_parallel(run_job, jobs, workers=workers, backend=backend,
                                 progress=progress, desc="evaluating",
                                 max_memory_gb=max_memory_gb):
         if isinstance(outcome, Crashed):  # the worker died: a failed row, the run goes on
-            outcome = failed_job(outcome.job, outcome.reason)
+            job = outcome.job
+            planned = planned_rows[job.method.name, job.dataset, job.seed]
+            outcome = failed_job(job, outcome.reason)
+            # the planned identity, so that a rerun finds this row (the worker died before
+            # it could hash the data)
+            outcome.row.params = planned.params
+            outcome.row.dataset_sha256 = planned.dataset_sha256
         row, labels = outcome
         if store is not None:
             if labels is not None:
@@ -101,6 +111,13 @@ def run_benchmark(
             store.append(row)
         rows.append(row)
     return rows
+
+
+def _stopped_again(row: ResultRow, max_memory_gb: float | None) -> bool:
+    """Would this failed row's job pass the memory limit again? Memory use is a property of
+    the method and the data, so a job stopped at a limit at least this high would be too."""
+    limit = memory_stop_limit(row.error)
+    return limit is not None and max_memory_gb is not None and max_memory_gb <= limit
 
 
 def planned_row(method: ClusteringMethod, dataset: str, sha256: str, seed: int) -> ResultRow:
