@@ -154,6 +154,8 @@ def _pool_pass(func, queue: list, workers: int, max_memory_gb: float | None) -> 
 
 
 _MEMORY_STOP = "worker stopped: its resident memory passed --max-memory {:g} GB"
+_MEMORY_STOP_PATTERN = re.compile(
+    re.escape(_MEMORY_STOP).replace(re.escape("{:g}"), r"([0-9.e+-]+)"))
 
 
 def describe_crash(exc: BaseException, max_memory_gb: float | None = None) -> str:
@@ -176,8 +178,7 @@ def describe_crash(exc: BaseException, max_memory_gb: float | None = None) -> st
 def memory_stop_limit(reason: str | None) -> float | None:
     """The ``--max-memory`` limit in GB that stopped a job, from :func:`describe_crash`'s
     reason (None for any other failure)."""
-    pattern = re.escape(_MEMORY_STOP).replace(re.escape("{:g}"), r"([0-9.e+-]+)")
-    match = re.fullmatch(pattern, reason or "")
+    match = _MEMORY_STOP_PATTERN.fullmatch(reason or "")
     return float(match.group(1)) if match else None
 
 

@@ -3,12 +3,13 @@ labels, skip the measurements already stored."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from mbbench import catalog, storage
-from mbbench.benchmark.evaluate import Job, failed_job, run_job
+from mbbench.benchmark.evaluate import Job, Outcome, run_job
 from mbbench.benchmark.labels import LabelStore
 from mbbench.benchmark.results import ResultStore
 from mbbench.benchmark.rows import ResultRow
@@ -16,6 +17,7 @@ from mbbench.errors import MbbenchError
 from mbbench.methods.base import ClusteringMethod, coerce_params
 from mbbench.methods.registry import get_method
 from mbbench.parallel import Crashed, memory_stop_limit, run_parallel
+from mbbench.provenance import row_provenance
 
 DEFAULT_RESULTS = Path("runs/results.jsonl")
 
@@ -97,13 +99,12 @@ def run_benchmark(
                                 progress=progress, desc="evaluating",
                                 max_memory_gb=max_memory_gb):
         if isinstance(outcome, Crashed):  # the worker died: a failed row, the run goes on
+            # the planned row, identity and all, so that a rerun finds it (the worker died
+            # before it could hash the data)
             job = outcome.job
             planned = planned_rows[job.method.name, job.dataset, job.seed]
-            outcome = failed_job(job, outcome.reason)
-            # the planned identity, so that a rerun finds this row (the worker died before
-            # it could hash the data)
-            outcome.row.params = planned.params
-            outcome.row.dataset_sha256 = planned.dataset_sha256
+            outcome = Outcome(dataclasses.replace(planned, error=outcome.reason,
+                                                  **row_provenance()), None)
         row, labels = outcome
         if store is not None:
             if labels is not None:

@@ -149,8 +149,8 @@ def unpublished(outputs: dict[str, str], zoo_manifest: Path) -> list[str]:
             continue
         name = manifest.split_version(dataset)[0]
         built = sorted({e.get("built_on", {}).get("torch_cpu_capability", "unrecorded")
-                        for i, e in entries.items()
-                        if manifest.split_version(i)[0] == name and "superseded_by" not in e})
+                        for i, e in manifest.current_entries(entries).items()
+                        if manifest.split_version(i)[0] == name})
         warnings.append(f"warning: {dataset} matches no dataset published in {zoo_manifest}, so "
                         f"it got a new version. Installed: {stack} (pyproject.toml pins the "
                         f"zoo's); torch CPU kernels here: {here}, the published one's: "
