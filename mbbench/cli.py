@@ -255,6 +255,7 @@ def _cmd_generate(args: argparse.Namespace) -> None:
         export_zoo=Path(args.export_zoo) if args.export_zoo else None,
         workdir=Path(args.workdir) if args.workdir else default_workdir(),
         progress=not args.quiet, max_memory_gb=args.max_memory,
+        record_rebuild=args.record_rebuild,
     )
     print(f"mbbench generate: {', '.join(gen.tasks)} ({gen.preset} preset, stage {gen.stage}); "
           f"work files under {gen.workdir}, datasets under {storage.datasets_root()}")
@@ -267,12 +268,18 @@ def _cmd_verify(args: argparse.Namespace) -> None:
     rows = manifest.verify(args.manifest, args.ids or None)
     width = max(len(r["id"]) for r in rows)
     for r in rows:
-        detail = r["actual"][:12] if r["status"] != "unreadable" else r["actual"]
-        print(f"  {r['id']:<{width}}  {r['status']:<10}  manifest {r['expected'][:12]}  "
-              f"local {detail or '-'}")
+        if r["status"] in ("superseded", "rebuild"):
+            detail = f"not checked: {'by' if r['status'] == 'superseded' else 'of'} {r['actual']}"
+        elif r["status"] == "unreadable":
+            detail = f"local {r['actual']}"
+        else:
+            detail = f"local {r['actual'][:12] or '-'}"
+        print(f"  {r['id']:<{width}}  {r['status']:<10}  manifest {r['expected'][:12]}  {detail}")
     bad = [r for r in rows if r["status"] in ("mismatch", "unreadable")]
     missing = [r for r in rows if r["status"] == "missing"]
-    print(f"{len(rows) - len(bad) - len(missing)} ok, {len(bad)} bad, {len(missing)} missing")
+    ok = [r for r in rows if r["status"] == "ok"]
+    print(f"{len(ok)} ok, {len(bad)} bad, {len(missing)} missing, "
+          f"{len(rows) - len(ok) - len(bad) - len(missing)} not checked (superseded or rebuilds)")
     if bad or (missing and args.ids):
         raise MbbenchError(f"{len(bad)} dataset(s) differ from the manifest, "
                            f"{len(missing)} missing")
@@ -399,6 +406,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip train and select: collect from the policies of this zoo")
     p.add_argument("--export-zoo", metavar="DIR",
                    help="after select, copy the chosen policies into this zoo folder")
+    p.add_argument("--record-rebuild", action="store_true",
+                   help="with --from-zoo: record datasets whose bytes match no published "
+                        "version in the zoo's datasets.json as this machine's rebuilds of the "
+                        "current versions (the board keeps measuring those)")
     p.add_argument("--workdir", help="work files (default runs/generate or $MBBENCH_WORKDIR)")
     p.add_argument("--max-memory", type=float, default=None, metavar="GB",
                    help="stop a job whose worker's resident memory passes GB")

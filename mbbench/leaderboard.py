@@ -291,9 +291,16 @@ def _datasets_table(entries: dict[str, dict[str, Any]]) -> list[str]:
             entry.get("tiers_met")]
         version = dataset_id.rsplit("-v", 1)[1]
         body.append([f"{entry.get('task')} ({entry.get('preset')})", f"v{version}", met,
-                     in_data])
+                     in_data, _rebuilds_of(entries, dataset_id)])
     return _table(["task", "version", "tier bands met (selection)",
-                   "tiers in the collected data"], body)
+                   "tiers in the collected data", "rebuilds on other CPUs"], body)
+
+
+def _rebuilds_of(entries: dict[str, dict[str, Any]], dataset_id: str) -> str:
+    """The published rebuilds of a version, each with the torch kernel set that built it."""
+    return ", ".join(
+        f"v{i.rsplit('-v', 1)[1]} ({e.get('built_on', {}).get('torch_cpu_capability', '?')})"
+        for i, e in sorted(entries.items()) if e.get("rebuild_of") == dataset_id) or "—"
 
 
 def _stale_table(stale: Sequence[ResultRow], manifest: dict[str, dict[str, Any]]) -> list[str]:

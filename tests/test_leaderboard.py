@@ -134,6 +134,10 @@ def test_rows_on_an_old_dataset_version_are_stale_and_never_averaged():
             "sha256": "new", "task": "hopper", "preset": "standard", "variant": "mixed",
             "tiers_met": False,
             "collected_tiers": {"ordered": True, "apart": True, "gaps": [0.2, 0.3]}},
+        "mbbench/hopper/standard-mixed-v2": {  # another CPU's build: supersedes nothing
+            "sha256": "rebuilt", "task": "hopper", "preset": "standard", "variant": "mixed",
+            "rebuild_of": "mbbench/hopper/standard-mixed-v1",
+            "built_on": {"cpu": "AMD EPYC", "torch_cpu_capability": "AVX2"}},
     }
     rows = [row("old", 0.1, 0, 0), row("old", 0.1, 1, 0), row("new", 0.9, 0, 1),
             row("new", 0.7, 1, 1)]
@@ -143,5 +147,6 @@ def test_rows_on_an_old_dataset_version_are_stale_and_never_averaged():
     assert "| mbbench/hopper/standard-mixed-v0 | older dataset version | 2 |" in text
     datasets = text.split("## Datasets")[1].split("##")[0]
     assert ("| hopper (standard) | v1 | **missed** (see zoo/README.md) | hold, clearly apart "
-            "(gaps +0.200, +0.300) |") in datasets
+            "(gaps +0.200, +0.300) | v2 (AVX2) |") in datasets
+    assert datasets.count("| hopper (standard) |") == 1
     assert "## Stale rows" not in render_markdown(rows[2:], figure=None, manifest=entries)

@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 
 from mbbench import storage
+from mbbench.cli import main
 from mbbench.d4rl_io import write_npz
 from mbbench.errors import MbbenchError
 from mbbench.generate import manifest
 from mbbench.generate.mix import mix_task
-from mbbench.generate.pipeline import unpublished
+from mbbench.generate.pipeline import Generation, record_rebuilds, unpublished
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.provenance import machine
 from mbbench.tasks import VARIANTS
@@ -102,3 +103,49 @@ def test_a_zoo_rebuild_that_matches_no_published_bytes_is_named_with_the_stack(t
     assert "the published one's: AVX512" in warnings[0]
     unrecorded = unpublished({"mbbench/pen/standard-mixed-v2": "zzz"}, zoo_manifest)
     assert "the published one's: unrecorded" in unrecorded[0]
+
+
+def test_a_rebuild_is_published_beside_the_version_it_rebuilds(tmp_path, datasets_root,
+                                                              capsys):
+    zoo_manifest = tmp_path / "datasets.json"
+    pen = "mbbench/pen/standard-mixed"
+    manifest.update_manifest({f"{pen}-v0": entry("old")}, zoo_manifest)
+    manifest.update_manifest({f"{pen}-v1": entry("aaa")}, zoo_manifest)
+    here = {"cpu": "AMD EPYC", "torch_cpu_capability": "AVX2"}
+    manifest.update_manifest({f"{pen}-v2": {**entry("zzz"), "built_on": here}})  # local build
+    assert record_rebuilds({f"{pen}-v2": "zzz"}, zoo_manifest) == {f"{pen}-v2": f"{pen}-v1"}
+    entries = manifest.read_manifest(zoo_manifest)
+    rebuild = entries[f"{pen}-v2"]
+    assert rebuild["rebuild_of"] == f"{pen}-v1" and rebuild["built_on"] == here
+    assert "mujoco" in rebuild["stack"] and "superseded_by" not in entries[f"{pen}-v1"]
+    assert list(manifest.current_entries(entries)) == [f"{pen}-v1"]  # the board's version
+    assert {r["id"]: r["status"] for r in manifest.verify(zoo_manifest)} == {
+        f"{pen}-v0": "superseded", f"{pen}-v1": "missing", f"{pen}-v2": "rebuild"}
+    assert [r["status"] for r in manifest.verify(zoo_manifest, [f"{pen}-v2"])] == ["missing"]
+    assert unpublished({f"{pen}-v2": "zzz"}, zoo_manifest) == []  # a known build: no warning
+    main(["verify", "--manifest", str(zoo_manifest)])
+    printed = capsys.readouterr().out
+    assert f"rebuild     manifest zzz  not checked: of {pen}-v1" in printed
+    assert "0 ok, 0 bad, 1 missing, 2 not checked (superseded or rebuilds)" in printed
+    assert record_rebuilds({f"{pen}-v2": "zzz"}, zoo_manifest) == {}  # recorded once
+    manifest.update_manifest({f"{pen}-v3": entry("new")}, zoo_manifest)
+    entries = manifest.read_manifest(zoo_manifest)
+    assert {i: e.get("superseded_by") for i, e in entries.items()} == {
+        f"{pen}-v0": f"{pen}-v3", f"{pen}-v1": f"{pen}-v3", f"{pen}-v2": f"{pen}-v3",
+        f"{pen}-v3": None}  # a new version supersedes the rebuild with its original
+
+
+def test_a_rebuild_needs_a_published_version_to_rebuild(tmp_path, datasets_root):
+    zoo_manifest = tmp_path / "datasets.json"
+    manifest.update_manifest({"mbbench/pen/standard-mixed-v0": entry("aaa")}, zoo_manifest)
+    manifest.update_manifest({"mbbench/door/standard-mixed-v0": entry("zzz")})
+    with pytest.raises(MbbenchError, match="has no current version of it"):
+        record_rebuilds({"mbbench/door/standard-mixed-v0": "zzz"}, zoo_manifest)
+    with pytest.raises(MbbenchError, match="is not a version of the same dataset"):
+        manifest.update_manifest({"mbbench/door/standard-mixed-v1": {
+            **entry("yyy"), "rebuild_of": "mbbench/pen/standard-mixed-v0"}}, zoo_manifest)
+    with pytest.raises(MbbenchError, match="needs --from-zoo"):
+        Generation(tasks=["pen"], preset="standard", record_rebuild=True)
+    with pytest.raises(MbbenchError, match="cannot go with --export-zoo"):
+        Generation(tasks=["pen"], preset="standard", record_rebuild=True,
+                   from_zoo=tmp_path, export_zoo=tmp_path)

@@ -11,6 +11,14 @@ same sha256, else one past the highest recorded for that name), and :func:`updat
 marks every older version of a name ``superseded_by`` the newest one. Superseded entries stay
 in the manifest, so the leaderboard can tell rows measured on an old version (stale) from
 current ones.
+
+Rebuilds. The same zoo and recipe give other bytes on a CPU whose torch kernels differ (the
+rollouts amplify last-bit differences of the policies' forward pass). Such a build can be
+published as a *rebuild*: a version of its own (other bytes, another N) whose entry names the
+version it rebuilds (``rebuild_of``) and the machine (``built_on``). A rebuild supersedes
+nothing and is not what the board measures, so rows on it (a sweep on a machine that cannot
+rebuild the board's version) keep a stable, verifiable id without making the board's rows
+stale; it is superseded together with the version it rebuilds.
 """
 
 from __future__ import annotations
@@ -64,26 +72,54 @@ def version_for(name: str, sha256: str, manifests: Iterable[dict[str, Any]]) -> 
 
 
 def update_manifest(entries: dict[str, dict[str, Any]], path: str | Path | None = None) -> Path:
-    """Add or replace entries, keeping the others, and mark each name's older versions as
-    superseded by its newest; the file is rewritten atomically."""
+    """Add or replace entries, keeping the others, and mark each name's older versions (and the
+    rebuilds of those) as superseded by its newest version that is not a rebuild; the file is
+    rewritten atomically."""
     path = Path(path) if path is not None else default_path()
     merged = {**read_manifest(path), **entries}
+    _check_rebuilds(merged)
     newest: dict[str, tuple[int, str]] = {}
-    for dataset_id in merged:
-        base, version = split_version(dataset_id)
-        newest[base] = max(newest.get(base, (-1, "")), (version, dataset_id))
+    for dataset_id, entry in merged.items():
+        if "rebuild_of" not in entry:
+            base, version = split_version(dataset_id)
+            newest[base] = max(newest.get(base, (-1, "")), (version, dataset_id))
     for dataset_id, entry in merged.items():
         latest = newest[split_version(dataset_id)[0]][1]
         merged[dataset_id] = {k: v for k, v in entry.items() if k != "superseded_by"}
-        if latest != dataset_id:
+        if latest not in (dataset_id, entry.get("rebuild_of")):
             merged[dataset_id]["superseded_by"] = latest
     write_json_atomic(path, {"format": FORMAT, "datasets": dict(sorted(merged.items()))})
     return path
 
 
+def _check_rebuilds(entries: dict[str, dict[str, Any]]) -> None:
+    """Every rebuild names a version of its own name that is in the manifest and no rebuild."""
+    for dataset_id, entry in entries.items():
+        original = entry.get("rebuild_of")
+        if original is None:
+            continue
+        if (original not in entries or "rebuild_of" in entries[original]
+                or split_version(original)[0] != split_version(dataset_id)[0]):
+            raise MbbenchError(f"{dataset_id}: rebuild_of {original!r} is not a version of the "
+                               "same dataset in the manifest (or is itself a rebuild)")
+
+
 def current_entries(entries: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """The entries that no newer version supersedes."""
-    return {i: e for i, e in entries.items() if "superseded_by" not in e}
+    """The versions the board measures: no newer version supersedes them and none is a
+    rebuild."""
+    return {i: e for i, e in entries.items()
+            if "superseded_by" not in e and "rebuild_of" not in e}
+
+
+def current_version(entries: dict[str, dict[str, Any]], name: str) -> str | None:
+    """The id of ``name``'s current version (an id without ``-vN``), or None."""
+    return next((i for i in current_entries(entries) if split_version(i)[0] == name), None)
+
+
+def rebuild_entry(entry: dict[str, Any], original: str) -> dict[str, Any]:
+    """``entry`` (a local build's, with its ``built_on``) published as a rebuild of
+    ``original``."""
+    return {**{k: v for k, v in entry.items() if k != "superseded_by"}, "rebuild_of": original}
 
 
 def manifest_entry(dataset_id: str, summary: dict[str, Any], extra: dict[str, Any]) -> dict:
@@ -91,12 +127,23 @@ def manifest_entry(dataset_id: str, summary: dict[str, Any], extra: dict[str, An
             "transitions": summary["steps"], **extra}
 
 
+def _not_checked_unless_named(entry: dict[str, Any]) -> tuple[str, str] | None:
+    """(status, the id it points to) for an entry a plain ``verify`` skips: a superseded
+    version or a rebuild, which a machine builds instead of (not besides) the current one."""
+    if "superseded_by" in entry:
+        return "superseded", entry["superseded_by"]
+    if "rebuild_of" in entry:
+        return "rebuild", entry["rebuild_of"]
+    return None
+
+
 def verify(path: str | Path | None = None, ids: list[str] | None = None) -> list[dict[str, str]]:
     """Recompute each listed local dataset's sha256 and compare it with the manifest.
 
     Returns one row per dataset with ``status`` ``ok``, ``missing`` (not generated here),
-    ``mismatch`` (generated, different bytes), ``unreadable`` or ``superseded`` (an old version,
-    not checked unless named), plus the two hashes.
+    ``mismatch`` (generated, different bytes), ``unreadable``, ``superseded`` (an old version)
+    or ``rebuild`` (another machine's build), the last two not checked unless named, plus the
+    two hashes.
     """
     entries = read_manifest(path)
     if not entries:
@@ -108,9 +155,10 @@ def verify(path: str | Path | None = None, ids: list[str] | None = None) -> list
     rows = []
     for dataset_id in ids or sorted(entries):
         expected = entries[dataset_id]["sha256"]
-        if "superseded_by" in entries[dataset_id] and not ids:
-            rows.append({"id": dataset_id, "status": "superseded", "expected": expected,
-                         "actual": entries[dataset_id]["superseded_by"]})
+        skipped = _not_checked_unless_named(entries[dataset_id])
+        if skipped is not None and not ids:
+            rows.append({"id": dataset_id, "status": skipped[0], "expected": expected,
+                         "actual": skipped[1]})
             continue
         if not storage.exists(dataset_id):
             rows.append({"id": dataset_id, "status": "missing", "expected": expected,

@@ -11,8 +11,9 @@ Work files live under ``<workdir>/<preset>/<task>/`` (default workdir ``runs/gen
 Every stage skips what is finished and resumes what is half done, so rerunning the same
 command after an interruption completes the work. ``--from-zoo`` replaces train + select by the
 published policies; ``--export-zoo`` copies the selected policies into a zoo and, once mixed,
-the datasets' hashes into the zoo's ``datasets.json``. Seeds and tasks fan out through the
-project's joblib runner.
+the datasets' hashes into the zoo's ``datasets.json``; ``--record-rebuild`` records a
+``--from-zoo`` build whose bytes match no published version as a rebuild of the current one
+(see ``manifest``). Seeds and tasks fan out through the project's joblib runner.
 """
 
 from __future__ import annotations
@@ -75,6 +76,7 @@ class Generation:
     workdir: Path = field(default_factory=default_workdir)
     progress: bool = True
     max_memory_gb: float | None = None  # stop a job whose worker passes this resident memory
+    record_rebuild: bool = False  # publish a --from-zoo build with new bytes as a rebuild
 
     def __post_init__(self) -> None:
         check_preset(self.preset)
@@ -83,6 +85,9 @@ class Generation:
         if self.from_zoo is not None and self.stage in ("train", "select"):
             raise MbbenchError(f"--from-zoo replaces the train and select stages; "
                                f"--stage {self.stage} makes no sense with it")
+        if self.record_rebuild and (self.from_zoo is None or self.export_zoo is not None):
+            raise MbbenchError("--record-rebuild records a rebuild of a zoo's datasets: it needs "
+                               "--from-zoo and cannot go with --export-zoo")
         self.workdir = Path(self.workdir).resolve()
 
     def folder(self, task: str) -> Path:
@@ -120,7 +125,12 @@ def generate(gen: Generation, report=print) -> dict[str, dict[str, str]]:
             outputs[task] = _mix(gen, task)
             for dataset, sha in outputs[task].items():
                 report(f"{dataset}  sha256 {sha}")
-            if gen.from_zoo is not None:
+            if gen.record_rebuild:
+                for dataset, original in record_rebuilds(
+                        outputs[task], gen.from_zoo / manifest.FILENAME).items():
+                    report(f"{dataset}: recorded in {gen.from_zoo / manifest.FILENAME} as this "
+                           f"machine's rebuild of {original}")
+            elif gen.from_zoo is not None:
                 for line in unpublished(outputs[task], gen.from_zoo / manifest.FILENAME):
                     report(line)
             held = read_json(gen.folder(task) / "mix.json").get("collected_tiers")
@@ -154,8 +164,32 @@ def unpublished(outputs: dict[str, str], zoo_manifest: Path) -> list[str]:
         warnings.append(f"warning: {dataset} matches no dataset published in {zoo_manifest}, so "
                         f"it got a new version. Installed: {stack} (pyproject.toml pins the "
                         f"zoo's); torch CPU kernels here: {here}, the published one's: "
-                        f"{', '.join(built) or 'none'}")
+                        f"{', '.join(built) or 'none'}. If the stack matches, "
+                        "--record-rebuild publishes it as this machine's rebuild")
     return warnings
+
+
+def record_rebuilds(outputs: dict[str, str], zoo_manifest: Path) -> dict[str, str]:
+    """Publish the datasets of ``outputs`` whose bytes match no version in ``zoo_manifest`` as
+    rebuilds of their current versions, with the machine and simulator stack that built them;
+    return {rebuild id: the id it rebuilds}. Their entries come from the local manifest."""
+    entries = manifest.read_manifest(zoo_manifest)
+    published = {entry["sha256"] for entry in entries.values()}
+    local = manifest.read_manifest()
+    stack = package_versions(GENERATOR_PACKAGES)
+    rebuilds, originals = {}, {}
+    for dataset, sha in outputs.items():
+        if sha in published:
+            continue
+        original = manifest.current_version(entries, manifest.split_version(dataset)[0])
+        if original is None:
+            raise MbbenchError(f"{dataset}: {zoo_manifest} has no current version of it to "
+                               "record a rebuild of")
+        rebuilds[dataset] = {**manifest.rebuild_entry(local[dataset], original), "stack": stack}
+        originals[dataset] = original
+    if rebuilds:
+        manifest.update_manifest(rebuilds, zoo_manifest)
+    return originals
 
 
 def _train(gen: Generation) -> None:
