@@ -22,7 +22,8 @@ from mbbench.generate.train import TrainJob, read_progress, train_seed
 from mbbench.generate.variants import IMBALANCED_SHARES
 from mbbench.tasks import CONFIRM_SEED, VARIANTS, dataset_id
 
-pytestmark = pytest.mark.slow
+# one worker under pytest-xdist: the session fixture trains the Hopper smoke zoo once
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("hopper-smoke")]
 
 
 def generate_cmd(task: str, workdir: Path, *extra: str) -> list[str]:

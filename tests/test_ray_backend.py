@@ -10,7 +10,8 @@ from mbbench.benchmark.campaign import run_benchmark
 from mbbench.methods import ClusteringMethod
 
 ray = pytest.importorskip("ray")
-pytestmark = pytest.mark.slow
+# one worker under pytest-xdist: one local Ray for the module, not one per worker
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("ray")]
 
 
 @pytest.fixture(scope="module", autouse=True)
