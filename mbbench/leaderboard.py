@@ -359,7 +359,9 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
                   "selection met the tier bands, and whether the tiers hold in the collected "
                   "data: every expert's mean collected return above every intermediate's, above "
                   "every weak's, by at least 5% of the tier scale (gaps: expert-intermediate, "
-                  "intermediate-weak).", ""] + _datasets_table(manifest) + [""]
+                  "intermediate-weak). A rebuild is the same recipe built on a CPU whose torch "
+                  "kernels give other bytes (its torch CPU capability in brackets); the board "
+                  "measures the version itself.", ""] + _datasets_table(manifest) + [""]
     for variant in grid.variants():
         lines += [f"## ARI: {variant}", ""] + _ari_table(grid, variant) + [""]
     if figure:
