@@ -116,11 +116,6 @@ def current_version(entries: dict[str, dict[str, Any]], name: str) -> str | None
     return next((i for i in current_entries(entries) if split_version(i)[0] == name), None)
 
 
-def rebuild_entry(entry: dict[str, Any], original: str) -> dict[str, Any]:
-    """``entry`` (a local build's, with its ``built_on``) published as a rebuild of
-    ``original``."""
-    return {**{k: v for k, v in entry.items() if k != "superseded_by"}, "rebuild_of": original}
-
 
 def manifest_entry(dataset_id: str, summary: dict[str, Any], extra: dict[str, Any]) -> dict:
     return {"sha256": summary["sha256"], "episodes": summary["episodes"],

@@ -185,7 +185,8 @@ def record_rebuilds(outputs: dict[str, str], zoo_manifest: Path) -> dict[str, st
         if original is None:
             raise MbbenchError(f"{dataset}: {zoo_manifest} has no current version of it to "
                                "record a rebuild of")
-        rebuilds[dataset] = {**manifest.rebuild_entry(local[dataset], original), "stack": stack}
+        # update_manifest drops the local entry's superseded_by and sets the rebuild's own
+        rebuilds[dataset] = {**local[dataset], "rebuild_of": original, "stack": stack}
         originals[dataset] = original
     if rebuilds:
         manifest.update_manifest(rebuilds, zoo_manifest)
