@@ -178,10 +178,24 @@ def _cmd_analyze(args: argparse.Namespace) -> None:
                 print(f"{method}: time ~ transitions^{b:.2f}")
         print(f"rows: {results}; tables and figures: {args.out}")
         return
+    if args.which == "budget":
+        from mbbench.analyze.budget import budget_ladder, ladder_table, parse_steps
+
+        algos = [a.strip() for a in (args.algos or "bc,td3bc,crr,iql").split(",") if a.strip()]
+        frame = budget_ladder(datasets, algos, args.out, list(range(args.seeds)),
+                              parse_steps(args.steps), args.episodes, args.workers,
+                              command="mbbench " + " ".join(a for a in sys.argv[1:]
+                                                            if a != "--no-train"),
+                              train=not args.no_train)
+        table = ladder_table(frame)
+        print(table.round(3).to_string(index=False) if not table.empty
+              else "no (task, algorithm) is complete yet")
+        print(f"wrote {Path(args.out) / 'budget.md'}, budget.csv and the figures")
+        return
     if args.which == "uni-vs-multi":
         from mbbench.analyze.uni_vs_multi import uni_vs_multi
 
-        algos = [a.strip() for a in args.algos.split(",") if a.strip()]
+        algos = [a.strip() for a in (args.algos or "bc,iql").split(",") if a.strip()]
         frame = uni_vs_multi(datasets, algos, args.out, list(range(args.seeds)), args.budget,
                              args.workers, policies=args.results[0] if args.results else None)
         final = frame[frame["step"] == frame["step"].max()]
@@ -349,7 +363,7 @@ def build_parser() -> argparse.ArgumentParser:
             "the paper's analyses as figures and CSVs: 'paper' (Table 2, Observation 1, WLLN, "
             "MCS success, t-SNE), 'robustness' (ARI and K as the data gets harder) or "
             "'uni-vs-multi' (appendix A's learning curves)")
-    p.add_argument("which", choices=["paper", "robustness", "uni-vs-multi"],
+    p.add_argument("which", choices=["paper", "robustness", "uni-vs-multi", "budget"],
                    help="which analyses")
     p.add_argument("--dataset", required=True, help="dataset id(s), comma-separated, or 'all'")
     p.add_argument("--out", default=f"{BOARD_FOLDER}/{ANALYSES_FOLDER}",
@@ -371,10 +385,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", help="robustness: method name(s), comma-separated")
     p.add_argument("--sweeps", default="all",
                    help="robustness: imbalance, noise, size, length, behaviours, transitions")
-    p.add_argument("--algos", default="bc,iql", help="uni-vs-multi: algorithms")
-    p.add_argument("--seeds", type=int, default=1, help="robustness, uni-vs-multi: seeds")
+    p.add_argument("--algos", default=None,
+                   help="uni-vs-multi (default bc,iql), budget (default bc,td3bc,crr,iql): "
+                        "algorithms, comma-separated")
+    p.add_argument("--steps", default=None, metavar="ALGO=N,...",
+                   help="budget: largest budget per algorithm (default bc=200000, others 50000)")
+    p.add_argument("--no-train", action="store_true",
+                   help="budget: only write the outputs of the policies finished so far")
+    p.add_argument("--episodes", type=int, default=20,
+                   help="budget: evaluation episodes at every checkpoint (default 20)")
+    p.add_argument("--seeds", type=int, default=1, help="robustness, uni-vs-multi, budget: seeds")
     p.add_argument("--budget", default="standard", help="uni-vs-multi: smoke, standard, paper")
-    p.add_argument("--workers", type=int, default=1, help="robustness, uni-vs-multi: workers")
+    p.add_argument("--workers", type=int, default=1,
+                   help="robustness, uni-vs-multi, budget: workers")
     p.add_argument("--max-memory", type=float, default=None, metavar="GB",
                    help="robustness: a point whose method's resident memory passes GB is a "
                         "failed row (the sweep goes on)")
@@ -424,6 +447,8 @@ def build_parser() -> argparse.ArgumentParser:
                                "it, print the board beside the paper's numbers")
     p.add_argument("--toy", action="store_true",
                    help="the toy-only demo instead (3 built-in toy datasets, 2 seeds)")
+    p.add_argument("--no-train", action="store_true",
+                   help="budget: only write the outputs of the policies finished so far")
     p.add_argument("--episodes", type=int, default=20, help="episodes per behaviour policy")
     p.add_argument("--seeds", type=int, default=None, help="seeds (default 1; toy 2)")
     p.add_argument("--workers", type=int, default=2)

@@ -72,6 +72,7 @@ class PolicyJob:
     spec: TrainingSpec
     seed: int
     what: str  # "Multi", "cluster 3 of kmeans-taat", ... (for messages)
+    resume_path: str | None = None  # the trainer's state between runs (PolicyStore.partial)
 
 
 @dataclass(frozen=True)
@@ -115,7 +116,8 @@ def train_policy(job: PolicyJob) -> dict[str, Any]:
     start = time.perf_counter()
     try:
         data = load_cached(job.dataset)
-        curve = train_and_evaluate(dataset_task(data), data, job.rows, job.spec, job.seed)
+        curve = train_and_evaluate(dataset_task(data), data, job.rows, job.spec, job.seed,
+                                   resume_path=job.resume_path)
     except Exception as exc:  # one failed policy must not stop the campaign
         return {"key": job.key, "error": f"{job.what}: {type(exc).__name__}: {exc}"}
     return {"key": job.key, "curve": curve, "transitions": int(job.rows.size),
@@ -179,7 +181,7 @@ def run_downstream(
     needed = {k for p in plans if p.row.error is None
               for k in [p.multi, *(key for _, key in p.kept + p.oracle)]}
     outcomes = {k: policies.get(k) for k in needed}
-    pending = [jobs[k] for k in sorted(needed) if outcomes[k] is None]
+    pending = [policies.resumable(jobs[k]) for k in sorted(needed) if outcomes[k] is None]
     if pending:
         report(f"training {len(pending)} policies ({len(needed) - len(pending)} already "
                "trained)")

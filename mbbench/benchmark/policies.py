@@ -12,6 +12,7 @@ the torch backend's trainer state); failures are not kept, so a rerun retries th
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 from pathlib import Path
@@ -56,3 +57,7 @@ class PolicyStore:
     def partial(self, key: str) -> Path:
         """Where an unfinished policy's trainer state waits for the next run."""
         return self.root / f"{key}.partial.pt"
+
+    def resumable(self, job: Any) -> Any:
+        """``job`` (a ``PolicyJob``) with its trainer state kept here between runs."""
+        return dataclasses.replace(job, resume_path=str(self.partial(job.key)))

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import torch
 
 from mbbench.downstream.batches import Transitions
-from mbbench.downstream.networks import DeterministicActor
+from mbbench.downstream.networks import DeterministicActor, adam
 from mbbench.downstream.training import Resume, StepCallback, train_steps
 
 
@@ -33,7 +33,7 @@ class BCLearner:
 
     def __init__(self, obs_dim: int, act_dim: int, config: BCConfig = BCConfig()):
         self.actor = DeterministicActor(obs_dim, act_dim, config.hidden)
-        self.optimiser = torch.optim.Adam(self.actor.parameters(), lr=config.learning_rate)
+        self.optimiser = adam(self.actor.parameters(), lr=config.learning_rate)
 
     def update(self, batch: Transitions, step: int, generator: torch.Generator) -> torch.Tensor:
         loss = torch.mean((self.actor(batch.observations) - batch.actions) ** 2)

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import torch
 
 from mbbench.downstream.batches import Transitions
-from mbbench.downstream.networks import Critic, GaussianActor
+from mbbench.downstream.networks import Critic, GaussianActor, adam
 from mbbench.downstream.training import Resume, StepCallback, train_steps
 
 MIN_LOGSTD, MAX_LOGSTD = -20.0, 2.0  # d3rlpy NormalPolicy's default bounds
@@ -55,9 +55,9 @@ class CRRLearner:
         self.critic = Critic(obs_dim, act_dim, config.hidden)
         self.target_actor = copy.deepcopy(self.actor)
         self.target_critic = copy.deepcopy(self.critic)
-        self.actor_optim = torch.optim.Adam(self.actor.parameters(),
+        self.actor_optim = adam(self.actor.parameters(),
                                             lr=config.actor_learning_rate)
-        self.critic_optim = torch.optim.Adam(self.critic.parameters(),
+        self.critic_optim = adam(self.critic.parameters(),
                                              lr=config.critic_learning_rate)
 
     def update(self, batch: Transitions, step: int, generator: torch.Generator) -> torch.Tensor:

@@ -24,7 +24,7 @@ import torch
 from torch import nn
 
 from mbbench.downstream.batches import Transitions
-from mbbench.downstream.networks import Critic, GaussianActor, mlp, soft_update
+from mbbench.downstream.networks import Critic, GaussianActor, adam, mlp, soft_update
 from mbbench.downstream.training import Resume, StepCallback, train_steps
 
 MIN_LOGSTD, MAX_LOGSTD = -5.0, 2.0  # d3rlpy IQL's bounds of the actor's log std
@@ -57,9 +57,9 @@ class IQLLearner:
                                      for _ in range(config.n_critics))
         self.target_critics = copy.deepcopy(self.critics)
         self.value = nn.Sequential(mlp(obs_dim, config.hidden), nn.Linear(config.hidden[-1], 1))
-        self.actor_optim = torch.optim.Adam(self.actor.parameters(),
+        self.actor_optim = adam(self.actor.parameters(),
                                             lr=config.actor_learning_rate)
-        self.critic_optim = torch.optim.Adam(
+        self.critic_optim = adam(
             [*self.critics.parameters(), *self.value.parameters()],
             lr=config.critic_learning_rate)
 

@@ -76,6 +76,14 @@ class Critic(nn.Module):
         return self.net(torch.cat([observations, actions], dim=1)).squeeze(1)
 
 
+def adam(parameters, lr: float) -> torch.optim.Adam:
+    """d3rlpy's optimiser (Adam, its defaults), with torch's fused CPU kernel: one pass over
+    all parameters instead of a Python loop over them, which is the same update to float
+    rounding and 1.07-1.43x the steps per second of the plain loop on one thread
+    (``benchmarks/bench_step_throughput.py``)."""
+    return torch.optim.Adam(parameters, lr=lr, fused=True)
+
+
 def soft_update(target: nn.Module, online: nn.Module, tau: float) -> None:
     """target <- (1 - tau) target + tau online, parameter by parameter."""
     with torch.no_grad():

@@ -35,6 +35,9 @@ TRAINERS: dict[str, tuple[Callable, type]] = {
     "td3bc": (train_td3bc, TD3BCConfig), "iql": (train_iql, IQLConfig),
 }
 BACKENDS = ("torch", "d3rlpy")
+#: A resumable policy saves its trainer state at least this often (gradient steps), so a killed
+#: long run (the budget ladder's 200k steps) loses at most this much work.
+SAVE_EVERY = 10_000
 
 Act = Callable[[np.ndarray], np.ndarray]
 
@@ -49,6 +52,9 @@ class TrainingSpec:
     eval_episodes: int = 20  # episodes of the final evaluation (the paper: 20)
     curve_episodes: int = 10  # episodes of each intermediate checkpoint
     backend: str = "torch"
+    #: explicit checkpoints (the budget ladder's log scale) instead of every ``eval_every``;
+    #: increasing, each below ``steps`` (which is always the last checkpoint)
+    checkpoint_steps: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         if self.algorithm not in TRAINERS:
@@ -61,17 +67,31 @@ class TrainingSpec:
                 raise MbbenchError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.eval_every < 0:
             raise MbbenchError(f"eval_every must be >= 0, got {self.eval_every}")
+        explicit = list(self.checkpoint_steps)
+        if explicit and (self.eval_every or explicit != sorted(set(explicit))
+                         or explicit[0] < 1 or explicit[-1] >= self.steps):
+            raise MbbenchError("checkpoint_steps must increase from >= 1 to below steps "
+                               f"({self.steps}) and replace eval_every, got {explicit}")
 
     @property
     def checkpoints(self) -> list[int]:
         """Gradient steps at which the policy is evaluated, the last one included."""
+        if self.checkpoint_steps:
+            return [*self.checkpoint_steps, self.steps]
         every = range(self.eval_every, self.steps, self.eval_every) if self.eval_every else []
         return [*every, self.steps]
 
     def to_dict(self) -> dict[str, Any]:
-        """The spec and the algorithm's hyperparameters: a row's training identity."""
+        """The spec and the algorithm's hyperparameters: a row's training identity. A spec
+        without explicit checkpoints leaves the field out, so the identities (and policy keys)
+        of every row trained before the field existed stay what they were."""
         config = dataclasses.asdict(TRAINERS[self.algorithm][1]())
-        return {**dataclasses.asdict(self), "hyperparameters": config}
+        spec = dataclasses.asdict(self)
+        if not self.checkpoint_steps:
+            del spec["checkpoint_steps"]
+        else:
+            spec["checkpoint_steps"] = list(self.checkpoint_steps)
+        return {**spec, "hyperparameters": config}
 
 
 def train_and_evaluate(task: Task, data: Trajectories, rows: np.ndarray, spec: TrainingSpec,
@@ -80,8 +100,9 @@ def train_and_evaluate(task: Task, data: Trajectories, rows: np.ndarray, spec: T
     """Train ``spec.algorithm`` on ``rows`` of ``data`` with ``seed``; return the learning
     curve, one ``{"step", "return_mean", "return_std"[, "success_rate"]}`` per checkpoint (the
     last is the final policy, on ``eval_episodes`` episodes). With ``resume_path`` (torch
-    backend) the trainer's state is saved at every checkpoint and a rerun continues from the
-    last one; the file is removed when the policy is done."""
+    backend) the trainer's state is saved at every checkpoint and every :data:`SAVE_EVERY`
+    steps, and a rerun continues from the last save; the file is removed when the policy is
+    done."""
     torch.set_num_threads(1)
     record: dict[str, list[dict[str, Any]]] = {"curve": []}  # a resumed run restores it
 
@@ -100,7 +121,8 @@ def train_and_evaluate(task: Task, data: Trajectories, rows: np.ndarray, spec: T
     checkpoints = set(spec.checkpoints)
     resume = None
     if resume_path is not None:
-        resume = Resume(resume_path, checkpoints - {spec.steps})
+        saves = checkpoints | set(range(SAVE_EVERY, spec.steps, SAVE_EVERY))
+        resume = Resume(resume_path, saves - {spec.steps})
         resume.extra = record
 
     def on_step(step: int, loss: float, actor) -> None:

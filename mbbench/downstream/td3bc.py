@@ -22,7 +22,7 @@ import torch
 from torch import nn
 
 from mbbench.downstream.batches import Transitions
-from mbbench.downstream.networks import Critic, DeterministicActor, soft_update
+from mbbench.downstream.networks import Critic, DeterministicActor, adam, soft_update
 from mbbench.downstream.training import Resume, StepCallback, train_steps
 
 
@@ -53,9 +53,9 @@ class TD3BCLearner:
                                      for _ in range(config.n_critics))
         self.target_actor = copy.deepcopy(self.actor)
         self.target_critics = copy.deepcopy(self.critics)
-        self.actor_optim = torch.optim.Adam(self.actor.parameters(),
+        self.actor_optim = adam(self.actor.parameters(),
                                             lr=config.actor_learning_rate)
-        self.critic_optim = torch.optim.Adam(self.critics.parameters(),
+        self.critic_optim = adam(self.critics.parameters(),
                                              lr=config.critic_learning_rate)
 
     def update(self, batch: Transitions, step: int, generator: torch.Generator) -> torch.Tensor:
