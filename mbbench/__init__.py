@@ -13,7 +13,7 @@ from mbbench.methods import ClusteringMethod, register_method
 __all__ = ["ClusteringMethod", "Trajectories", "evaluate", "load_dataset", "register_method"]
 __version__ = "0.1.0"
 
-_LAZY = {"evaluate": "mbbench.benchmark.evaluate", "load_dataset": "mbbench.catalog"}
+_LAZY = {"evaluate": "mbbench.evaluation.evaluate", "load_dataset": "mbbench.catalog"}
 
 
 def __getattr__(name: str) -> Any:

@@ -17,6 +17,7 @@ from pathlib import Path
 from mbbench import catalog, d4rl_io, storage
 from mbbench.errors import MbbenchError
 from mbbench.layout import ANALYSES_FOLDER, BOARD_FOLDER, RESULTS_FOLDER
+from mbbench.offline_rl.algorithms import ALGORITHMS
 
 EXIT_USER_ERROR = 2
 
@@ -115,6 +116,28 @@ def _cmd_methods(args: argparse.Namespace) -> None:
     print("`mbbench methods NAME` documents one method's hyperparameters.")
 
 
+def _cmd_check(args: argparse.Namespace) -> None:
+    from mbbench.conformance import CHECKS
+    from mbbench.methods.registry import get_method
+
+    get_method(args.name)  # an unknown name fails here, listing the known ones
+    failed = 0
+    for check in CHECKS:
+        try:
+            check(args.name)
+            outcome = "ok"
+        except AssertionError as exc:
+            failed += 1
+            outcome = f"FAILED: {exc}".splitlines()[0] if str(exc) else "FAILED"
+        except Exception as exc:  # a method that raises fails the check, naming the error
+            failed += 1
+            outcome = f"FAILED: {type(exc).__name__}: {exc}".splitlines()[0]
+        print(f"  {check.__name__.removeprefix('check_'):<50} {outcome}")
+    print(f"{args.name}: {len(CHECKS) - failed} of {len(CHECKS)} checks passed")
+    if failed:
+        raise SystemExit(1)
+
+
 def _seeds(args: argparse.Namespace) -> list[int]:
     if args.seeds < 1:
         raise MbbenchError(f"--seeds must be >= 1, got {args.seeds}")
@@ -122,14 +145,14 @@ def _seeds(args: argparse.Namespace) -> list[int]:
 
 
 def _cmd_run(args: argparse.Namespace) -> None:
-    from mbbench.benchmark.campaign import format_rows, run_benchmark, split_params
+    from mbbench.evaluation.clustering import format_rows, run_clustering, split_params
     from mbbench.methods.base import parse_param_list
     from mbbench.methods.registry import get_method
 
     names = [m.strip() for m in args.method.split(",") if m.strip()]
     classes = [get_method(name) for name in names]
     params = split_params(classes, parse_param_list(args.param))
-    rows = run_benchmark(
+    rows = run_clustering(
         names, catalog.resolve_many(args.dataset), _seeds(args), params, args.results,
         workers=args.workers, backend=args.backend, time_limit=args.time_limit,
         force=args.force, progress=not args.quiet, max_memory_gb=args.max_memory,
@@ -139,8 +162,8 @@ def _cmd_run(args: argparse.Namespace) -> None:
 
 
 def _cmd_downstream(args: argparse.Namespace) -> None:
-    from mbbench.benchmark.campaign import split_params
-    from mbbench.benchmark.downstream import ORACLE, format_downstream, run_downstream
+    from mbbench.evaluation.clustering import split_params
+    from mbbench.evaluation.downstream import ORACLE, format_downstream, run_downstream
     from mbbench.methods.base import parse_param_list
     from mbbench.methods.registry import get_method
 
@@ -181,7 +204,7 @@ def _cmd_analyze(args: argparse.Namespace) -> None:
     if args.which == "budget":
         from mbbench.analyze.budget import budget_ladder, ladder_table, parse_steps
 
-        algos = [a.strip() for a in (args.algos or "bc,td3bc,crr,iql").split(",") if a.strip()]
+        algos = [a.strip() for a in (args.algos or ",".join(ALGORITHMS)).split(",") if a.strip()]
         frame = budget_ladder(datasets, algos, args.out, list(range(args.seeds)),
                               parse_steps(args.steps), args.episodes, args.workers,
                               command="mbbench " + " ".join(a for a in sys.argv[1:]
@@ -217,7 +240,7 @@ def _cmd_analyze(args: argparse.Namespace) -> None:
 
 
 def _cmd_rescore(args: argparse.Namespace) -> None:
-    from mbbench.benchmark.rescore import format_rescore, rescore
+    from mbbench.evaluation.rescore import format_rescore, rescore
 
     results = _results_files(args.results)
     found = rescore(results, write=args.write)
@@ -239,7 +262,7 @@ def _results_files(given: list[str] | None) -> list[str]:
 
 
 def _cmd_leaderboard(args: argparse.Namespace) -> None:
-    from mbbench.leaderboard import publish
+    from mbbench.board.page import publish
 
     manifest = args.manifest
     if manifest is None and Path("zoo/datasets.json").is_file():
@@ -335,6 +358,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("methods", _cmd_methods, "list registered clustering methods: track, params, source")
     p.add_argument("name", nargs="?", help="document this method's hyperparameters")
 
+    p = add("check", _cmd_check, "hold a registered method to the plugin contract (the "
+            "conformance checks)")
+    p.add_argument("name", help="the method's registered name")
+
     p = add("run", _cmd_run, "evaluate methods on datasets over seeds; append rows to a store")
     _campaign_options(p, "method name(s), comma-separated")
     p.add_argument("--backend", default="loky", choices=["loky", "ray"],
@@ -345,7 +372,8 @@ def build_parser() -> argparse.ArgumentParser:
             "train offline policies on each method's clusters and on the whole dataset; "
             "append Multi / Uni* / Uni-offline / Oracle Uni* rows to a store")
     _campaign_options(p, "method name(s), comma-separated; 'oracle' for the true behaviours")
-    p.add_argument("--algos", default="bc", help="bc, crr, td3bc, iql, comma-separated")
+    p.add_argument("--algos", default="bc",
+                   help=f"{', '.join(ALGORITHMS)}, comma-separated (default bc)")
     p.add_argument("--budget", default="standard",
                    help="smoke, standard (default: 5,000 steps, checkpoints every 1,000, 20 "
                         "final evaluation episodes) or paper (1M steps)")
@@ -386,8 +414,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sweeps", default="all",
                    help="robustness: imbalance, noise, size, length, behaviours, transitions")
     p.add_argument("--algos", default=None,
-                   help="uni-vs-multi (default bc,iql), budget (default bc,td3bc,crr,iql): "
-                        "algorithms, comma-separated")
+                   help="uni-vs-multi (default bc,iql), budget (default all): algorithms, "
+                        "comma-separated")
     p.add_argument("--steps", default=None, metavar="ALGO=N,...",
                    help="budget: largest budget per algorithm (default bc=200000, others 50000)")
     p.add_argument("--no-train", action="store_true",

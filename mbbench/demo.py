@@ -16,9 +16,11 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from mbbench.benchmark.campaign import run_benchmark
-from mbbench.benchmark.rows import ResultRow
+from mbbench import paper_numbers
+from mbbench.board.page import PAPER_COLUMNS, publish
 from mbbench.data import Trajectories
+from mbbench.evaluation.clustering import run_clustering
+from mbbench.evaluation.rows import ResultRow
 from mbbench.generate import manifest
 from mbbench.generate.collect import first_episode_seed
 from mbbench.generate.mix import store_versioned
@@ -26,7 +28,6 @@ from mbbench.generate.policy_io import load_policy
 from mbbench.generate.rollout import run_episodes
 from mbbench.generate.variants import build_variant
 from mbbench.generate.zoo import selection_from_zoo
-from mbbench.leaderboard import PAPER_COLUMNS, PAPER_TABLE1, publish
 from mbbench.methods.registry import available_methods
 from mbbench.tasks import MIX_SEED, get_task
 
@@ -74,7 +75,7 @@ def paper_beside_ours(rows: list[ResultRow]) -> str:
             ours.setdefault((row.method, row.variant), []).append(row.ari)
     lines = ["Beside the paper (Table 1, Hopper; the paper's datasets are larger and its own):",
              f"  {'column':<16} {'paper':>6} {'demo':>6}"]
-    for (label, method, variant), published in zip(PAPER_COLUMNS, PAPER_TABLE1[DEMO_TASK],
+    for (label, method, variant), published in zip(PAPER_COLUMNS, paper_numbers.TABLE1[DEMO_TASK],
                                                    strict=True):
         got = ours.get((method, variant))
         cell = f"{np.mean(got):6.3f}" if got else "     —"
@@ -96,7 +97,7 @@ def run_demo(out: str | Path, zoo: str | Path = "zoo", episodes: int = 20, seeds
         datasets = demo_datasets(zoo, episodes)
     report(f"running {len(methods)} methods x {len(datasets)} datasets x {seeds} seed(s) "
            f"-> {results}")
-    rows = run_benchmark(methods, datasets, list(range(seeds)), results=results,
+    rows = run_clustering(methods, datasets, list(range(seeds)), results=results,
                          workers=workers, progress=True)
     target = publish([results], out, manifest_path=None)
     report(target.read_text().split("![ARI per dataset")[0].rstrip())

@@ -85,5 +85,5 @@ def pytest_collection_modifyitems(items):
     for item in items:
         callspec = getattr(item, "callspec", None)
         if (item.module.__name__.endswith("test_conformance_builtin") and callspec is not None
-                and callspec.params.get("method_name") in SLOW_METHODS):
+                and callspec.params.get("method") in SLOW_METHODS):
             item.add_marker(pytest.mark.slow)

@@ -95,7 +95,7 @@ def test_update_redoes_one_task_and_keeps_the_others(tmp_path):
 def tiny_training(monkeypatch):
     """A 20-step budget, and the sizes of the training sets of the policies actually trained
     from the moment ``start()`` is called (workers=1 trains in this process)."""
-    from mbbench.benchmark import downstream
+    from mbbench.evaluation import downstream
 
     monkeypatch.setitem(downstream.BUDGETS, "tiny", {"steps": 20, "eval_every": 10,
                                                      "eval_episodes": 2, "curve_episodes": 2})
@@ -132,7 +132,7 @@ def test_uni_vs_multi_trains_each_behaviour_and_their_union_once(tmp_path, tiny_
 
 def test_uni_vs_multi_reuses_a_downstream_stores_behaviour_policies(tmp_path, tiny_training):
     from mbbench.analyze import uni_vs_multi as module
-    from mbbench.benchmark import downstream
+    from mbbench.evaluation import downstream
 
     store = tmp_path / "downstream.jsonl"
     downstream.run_downstream(["oracle"], ["toy-tiered"], ["bc"], budget="tiny", results=store,
@@ -166,7 +166,7 @@ def test_sweep_points_are_datasets_derived_from_the_episodes(toy):
 
 def test_a_sweep_writes_one_row_per_point_and_resumes(tmp_path):
     from mbbench.analyze.robustness import robustness
-    from mbbench.benchmark.results import ResultStore
+    from mbbench.evaluation.results import ResultStore
 
     results = tmp_path / "rows.jsonl"
     table = robustness("toy", ["kmeans-taat"], [0], ["imbalance", "size"], results, tmp_path,
@@ -196,7 +196,7 @@ def test_whole_dataset_points_sit_right_of_the_others_not_at_zero():
 @pytest.mark.slow  # a worker process per point, one of them eating 2.5 GB
 def test_a_point_over_the_memory_limit_is_a_failed_row_and_the_sweep_goes_on(tmp_path):
     from mbbench.analyze.robustness import robustness
-    from mbbench.benchmark.results import ResultStore
+    from mbbench.evaluation.results import ResultStore
     from tests.test_killed_workers import EatsMemory
 
     results = tmp_path / "rows.jsonl"

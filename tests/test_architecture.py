@@ -16,9 +16,9 @@ def test_import_contracts_hold(monkeypatch):
 
 def test_import_mbbench_stays_light():
     code = ("import sys, mbbench; heavy = [m for m in ('torch', 'sklearn', 'gymnasium', 'minari',"
-            " 'mbbench.benchmark.evaluate', 'mbbench.storage') if m in sys.modules]; print(heavy)")
+            " 'mbbench.evaluation.evaluate', 'mbbench.storage') if m in sys.modules]; print(heavy)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
     code = "import mbbench; print(mbbench.evaluate.__module__, mbbench.load_dataset.__module__)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["mbbench.benchmark.evaluate", "mbbench.catalog"]
+    assert out.stdout.split() == ["mbbench.evaluation.evaluate", "mbbench.catalog"]

@@ -3,8 +3,8 @@ import pytest
 from sklearn.cluster import DBSCAN
 
 from mbbench.baselines.dbscan import DBSCANTAAT
-from mbbench.benchmark.evaluate import evaluate
 from mbbench.errors import MbbenchError
+from mbbench.evaluation.evaluate import evaluate
 from mbbench.features import standardise, taat
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.methods import available_methods, make_method

@@ -6,7 +6,7 @@ import re
 import numpy as np
 import pytest
 
-from mbbench.benchmark.evaluate import evaluate
+from mbbench.evaluation.evaluate import evaluate
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.methods import make_method
 

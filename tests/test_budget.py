@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 
 from mbbench.analyze import budget
-from mbbench.downstream.policy import TrainingSpec
 from mbbench.errors import MbbenchError
+from mbbench.offline_rl.policy import TrainingSpec
 
 
 def test_the_ladder_is_a_1_2_5_series_cut_at_the_budget():
@@ -76,7 +76,7 @@ def test_the_table_measures_the_gap_its_sign_and_the_order_of_the_behaviours():
 
 def test_a_ladder_cut_off_and_resumed_ends_where_an_uninterrupted_one_would(
         tmp_path, monkeypatch):
-    from mbbench.downstream import policy
+    from mbbench.offline_rl import policy
 
     monkeypatch.setattr(budget, "LADDER_STEPS", (10, 20, 50))
     monkeypatch.setattr(budget, "SHORT_BUDGET", 20)

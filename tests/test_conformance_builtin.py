@@ -1,4 +1,9 @@
-"""Every built-in method passes the conformance suite (the plugin parametrizes method_name
-over all registered methods when no --mbbench-method is given)."""
+"""Every built-in method passes the conformance suite."""
 
-from mbbench.conformance.test_contract import *  # noqa: F403
+from mbbench.conformance import parametrize_with_checks
+from mbbench.methods.registry import BUILTIN_METHODS
+
+
+@parametrize_with_checks(list(BUILTIN_METHODS))
+def test_builtin_method(method, check):
+    check(method)

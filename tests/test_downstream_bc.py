@@ -6,12 +6,15 @@ import numpy as np
 import pytest
 import torch
 
-from mbbench.downstream.batches import Transitions
-from mbbench.downstream.bc import BCConfig, train_bc
-from mbbench.downstream.online import evaluate_online
 from mbbench.errors import MbbenchError
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
+from mbbench.offline_rl.algorithms import ALGORITHMS
+from mbbench.offline_rl.batches import Transitions
+from mbbench.offline_rl.bc import BCConfig
+from mbbench.offline_rl.online import evaluate_online
 from mbbench.tasks import get_task
+
+train_bc = ALGORITHMS["bc"].train
 
 TIERED = ToyConfig(layout="tiered", separation=0.5, episodes_per_behaviour=20, seed=4)
 
@@ -61,7 +64,7 @@ def test_divergence_and_empty_clusters_are_clear_errors(tiered):
 def test_the_torch_bc_agrees_with_d3rlpy_on_the_same_data(tiered):
     """Parity: the lean BC and d3rlpy's BC, same episodes, budget and defaults, score alike."""
     pytest.importorskip("d3rlpy")
-    from mbbench.downstream.d3rlpy_backend import train_d3rlpy
+    from mbbench.offline_rl.d3rlpy_backend import train_d3rlpy
 
     toy = get_task("toy")
     experts = np.flatnonzero(tiered.labels == 0)
@@ -75,7 +78,7 @@ def test_the_torch_bc_agrees_with_d3rlpy_on_the_same_data(tiered):
 
 
 def test_scores_sit_on_the_datasets_tier_scale(tiered):
-    from mbbench.downstream.scores import d4rl_score, tier_scale
+    from mbbench.evaluation.scores import d4rl_score, tier_scale
 
     scale = tier_scale(tiered)
     means = tiered.summary()["mean_return_per_label"]
@@ -90,7 +93,7 @@ def test_scores_sit_on_the_datasets_tier_scale(tiered):
 
 
 def test_clusters_skip_the_tiny_ones_and_uni_offline_picks_the_best_in_the_data(tiered):
-    from mbbench.downstream.clusters import clusters, uni_offline
+    from mbbench.evaluation.clusters import clusters, uni_offline
 
     labels = tiered.labels.copy()
     labels[np.flatnonzero(labels == 5)[:1]] = 9  # one episode: under 1% of the transitions
@@ -112,7 +115,7 @@ def test_the_d3rlpy_crr_acts_by_its_actors_mean(tiered):
     """Deterministic evaluation on both backends: d3rlpy's own CRR predict draws among sampled
     actions by the critic (two calls differ); the backend plays tanh of the actor's mean."""
     pytest.importorskip("d3rlpy")
-    from mbbench.downstream.d3rlpy_backend import train_d3rlpy
+    from mbbench.offline_rl.d3rlpy_backend import train_d3rlpy
 
     act = train_d3rlpy("crr", tiered, None, 20, 0)
     obs = tiered.observations[:32].astype(np.float32)

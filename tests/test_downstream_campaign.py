@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mbbench.benchmark import downstream
-from mbbench.benchmark.downstream import HEADLINES, run_downstream
-from mbbench.benchmark.results import ResultStore
 from mbbench.errors import MbbenchError
+from mbbench.evaluation import downstream
+from mbbench.evaluation.downstream import HEADLINES, run_downstream
+from mbbench.evaluation.results import ResultStore
 
 TINY = {"steps": 40, "eval_every": 20, "eval_episodes": 2}
 
@@ -133,10 +133,10 @@ def test_a_dataset_of_another_environment_is_refused():
 
 
 def test_the_board_gets_a_downstream_section_in_table_7s_layout(tmp_path):
-    from mbbench.benchmark.campaign import run_benchmark
-    from mbbench.leaderboard import publish
+    from mbbench.board.page import publish
+    from mbbench.evaluation.clustering import run_clustering
 
-    run_benchmark(["kmeans-taat"], ["toy"], results=tmp_path / "r.jsonl", progress=False)
+    run_clustering(["kmeans-taat"], ["toy"], results=tmp_path / "r.jsonl", progress=False)
     rows = run(tmp_path, seeds=[0, 1])
     page = publish([tmp_path / "r.jsonl"], tmp_path / "board").read_text()
     section = page[page.index("## Downstream"):]

@@ -6,19 +6,15 @@ import numpy as np
 import pytest
 import torch
 
-from mbbench.downstream.batches import Transitions
-from mbbench.downstream.bc import train_bc
-from mbbench.downstream.crr import CRRConfig, train_crr
-from mbbench.downstream.iql import IQLConfig, train_iql
-from mbbench.downstream.online import evaluate_online
-from mbbench.downstream.td3bc import TD3BCConfig, train_td3bc
 from mbbench.errors import MbbenchError
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
+from mbbench.offline_rl.algorithms import ALGORITHMS
+from mbbench.offline_rl.batches import Transitions
+from mbbench.offline_rl.online import evaluate_online
 from mbbench.tasks import get_task
 
 TIERED = ToyConfig(layout="tiered", separation=0.5, episodes_per_behaviour=20, seed=4)
-ALGORITHMS = {"CRR": (train_crr, CRRConfig), "TD3+BC": (train_td3bc, TD3BCConfig),
-              "IQL": (train_iql, IQLConfig)}
+CRITICS = ("crr", "td3bc", "iql")  # the algorithms that learn from the rewards
 
 
 @pytest.fixture(scope="module")
@@ -28,21 +24,21 @@ def mix():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ALGORITHMS)
+@pytest.mark.parametrize("name", CRITICS)
 def test_offline_rl_on_the_mix_improves_on_bc_on_the_mix(mix, name):
     """BC on the mix averages the tiers (~-32); the critics steer CRR, TD3+BC and IQL towards
     the experts' return (-9 to -13 for TD3+BC, IQL and d3rlpy's versions, seeds 0 and 1)."""
-    train, _ = ALGORITHMS[name]
     toy = get_task("toy")
-    learned, bc = (evaluate_online(toy, trainer(mix, steps=1500, seed=0).act,
+    learned, bc = (evaluate_online(toy, ALGORITHMS[a].train(mix, steps=1500, seed=0).act,
                                    n_episodes=16).summary()["return_mean"]
-                   for trainer in (train, train_bc))
+                   for a in (name, "bc"))
     assert learned > bc + 10.0, (learned, bc)
 
 
-@pytest.mark.parametrize("name", ALGORITHMS)
+@pytest.mark.parametrize("name", CRITICS)
 def test_training_is_deterministic_and_fails_clearly_when_it_diverges(mix, name):
-    train, config = ALGORITHMS[name]
+    algorithm = ALGORITHMS[name]
+    train, config, label = algorithm.train, algorithm.config, algorithm.label
     losses = []
     a = train(mix, steps=20, seed=1, on_step=lambda s, loss, actor: losses.append(loss))
     b = train(mix, steps=20, seed=1)
@@ -50,19 +46,18 @@ def test_training_is_deterministic_and_fails_clearly_when_it_diverges(mix, name)
     np.testing.assert_array_equal(a.act(obs), b.act(obs))
     assert len(losses) == 20 and all(np.isfinite(losses))
     poisoned = dataclasses.replace(mix, rewards=torch.full_like(mix.rewards, float("nan")))
-    with pytest.raises(MbbenchError, match=f"{name.replace('+', '[+]')} diverged: critic loss "
+    with pytest.raises(MbbenchError, match=f"{label.replace('+', '[+]')} diverged: critic loss "
                                            "nan at gradient step 1"):
         train(poisoned, steps=3, seed=0, config=config(batch_size=8))
 
 
-@pytest.mark.parametrize("name", ["bc", "crr", "td3bc", "iql"])
+@pytest.mark.parametrize("name", ALGORITHMS)
 def test_an_interrupted_training_continues_from_its_last_checkpoint(mix, name, tmp_path):
     """Killed after its checkpoint at step 20, a trainer restarted with the same state file
     continues at step 21 and ends bit for bit where an uninterrupted run ends."""
-    from mbbench.downstream.policy import TRAINERS
-    from mbbench.downstream.training import Resume
+    from mbbench.offline_rl.training import Resume
 
-    trainer, config = TRAINERS[name]
+    trainer, config = ALGORITHMS[name].train, ALGORITHMS[name].config
     whole = trainer(mix, 30, 3)
 
     def killed_at_25(step, loss, actor):
@@ -82,7 +77,7 @@ def test_an_interrupted_training_continues_from_its_last_checkpoint(mix, name, t
 
 def test_a_resumed_policy_keeps_the_curve_of_its_first_run(tmp_path, monkeypatch):
     from mbbench import catalog
-    from mbbench.downstream import policy
+    from mbbench.offline_rl import policy
 
     data = catalog.load_dataset("toy-tiered")
     spec = policy.TrainingSpec("bc", 30, eval_every=10, eval_episodes=2, curve_episodes=2)

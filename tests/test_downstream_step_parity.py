@@ -13,11 +13,8 @@ import numpy as np
 import pytest
 import torch
 
-from mbbench.downstream.batches import Transitions
-from mbbench.downstream.bc import BCConfig, BCLearner
-from mbbench.downstream.crr import CRRConfig, CRRLearner
-from mbbench.downstream.iql import IQLConfig, IQLLearner
-from mbbench.downstream.td3bc import TD3BCConfig, TD3BCLearner
+from mbbench.offline_rl.algorithms import ALGORITHMS
+from mbbench.offline_rl.batches import Transitions
 
 HIDDEN = (16, 16)
 BATCH = 32
@@ -26,14 +23,12 @@ STEPS = 40
 
 @dataclasses.dataclass(frozen=True)
 class Pairing:
-    """How one algorithm's learner lines up with d3rlpy's: its config, d3rlpy's config class
-    and settings, the d3rlpy module each of the learner's networks corresponds to, the loss
-    reported, the noise one step draws (shapes, in d3rlpy's order, from [B, A]) and d3rlpy's
-    config fields for its networks' encoders."""
+    """How one algorithm's learner (its record in ``ALGORITHMS``) lines up with d3rlpy's: the
+    small config both run, d3rlpy's extra settings, the d3rlpy module each of the learner's
+    networks corresponds to, the loss reported, the noise one step draws (shapes, in d3rlpy's
+    order, from [B, A]) and d3rlpy's config fields for its networks' encoders."""
 
-    learner: Any
     config: Any
-    d3rlpy_config: str
     networks: dict[str, str]  # learner attribute -> d3rlpy impl.modules attribute
     loss: str
     draws: Callable[[int, int], list[tuple[int, ...]]] = lambda batch, act_dim: []
@@ -42,21 +37,19 @@ class Pairing:
 
 
 PAIRINGS = {
-    "bc": Pairing(BCLearner, BCConfig(hidden=HIDDEN, batch_size=BATCH), "BCConfig",
+    "bc": Pairing(dict(hidden=HIDDEN, batch_size=BATCH),
                   {"actor": "imitator"}, "loss", encoders=("encoder_factory",)),
-    "td3bc": Pairing(TD3BCLearner, TD3BCConfig(hidden=HIDDEN, batch_size=BATCH),
-                     "TD3PlusBCConfig",
+    "td3bc": Pairing(dict(hidden=HIDDEN, batch_size=BATCH),
                      {"actor": "policy", "target_actor": "targ_policy", "critics": "q_funcs",
                       "target_critics": "targ_q_funcs"}, "critic_loss",
                      draws=lambda b, a: [(b, a)]),  # the target action's smoothing noise
-    "iql": Pairing(IQLLearner, IQLConfig(hidden=HIDDEN, batch_size=BATCH), "IQLConfig",
+    "iql": Pairing(dict(hidden=HIDDEN, batch_size=BATCH),
                    {"actor": "policy", "critics": "q_funcs", "target_critics": "targ_q_funcs",
                     "value": "value_func"}, "critic_loss",
                    encoders=("actor_encoder_factory", "critic_encoder_factory",
                              "value_encoder_factory")),
     # hard target updates every 10 steps, so that 40 steps test them too
-    "crr": Pairing(CRRLearner, CRRConfig(hidden=HIDDEN, batch_size=BATCH,
-                                         target_update_interval=10), "CRRConfig",
+    "crr": Pairing(dict(hidden=HIDDEN, batch_size=BATCH, target_update_interval=10),
                    {"actor": "policy", "target_actor": "targ_policy", "critic": "q_funcs",
                     "target_critic": "targ_q_funcs"}, "critic_loss",
                    # the target's sampled action, then the baseline's 4 per state
@@ -78,14 +71,15 @@ def transitions() -> Transitions:
                        torch.tensor(rng.random(n) < 0.05, dtype=torch.float32))
 
 
-def _d3rlpy_twin(pairing: Pairing, learner, obs_dim: int, act_dim: int):
+def _d3rlpy_twin(algorithm: str, learner, obs_dim: int, act_dim: int):
     """d3rlpy's algorithm on the same layer sizes, its networks set to the learner's; and the
     (ours, theirs) network pairs."""
     d3rlpy = pytest.importorskip("d3rlpy")
+    pairing = PAIRINGS[algorithm]
     encoder = d3rlpy.models.VectorEncoderFactory(list(HIDDEN))
     factories = dict.fromkeys(pairing.encoders, encoder)
-    config = getattr(d3rlpy.algos, pairing.d3rlpy_config)(batch_size=BATCH, **factories,
-                                                          **dict(pairing.d3rlpy_settings))
+    config_class = getattr(d3rlpy.algos, ALGORITHMS[algorithm].d3rlpy_config)
+    config = config_class(batch_size=BATCH, **factories, **dict(pairing.d3rlpy_settings))
     algo = config.create(device="cpu:0")
     algo.create_impl((obs_dim,), act_dim)
     pairs = [(getattr(learner, ours), getattr(algo.impl.modules, theirs))
@@ -108,14 +102,18 @@ def _torch_minibatch(batch: Transitions):
         intervals=torch.ones_like(column), device="cpu:0")
 
 
-@pytest.mark.parametrize("algorithm", PAIRINGS)
+def test_every_algorithm_has_a_pairing():
+    assert set(PAIRINGS) == set(ALGORITHMS), "add a Pairing for every algorithm in ALGORITHMS"
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
 def test_the_learner_takes_the_same_gradient_steps_as_d3rlpy(algorithm, transitions,
                                                                monkeypatch):
-    pairing = PAIRINGS[algorithm]
+    pairing, record = PAIRINGS[algorithm], ALGORITHMS[algorithm]
     torch.manual_seed(0)
     obs_dim, act_dim = transitions.observations.shape[1], transitions.actions.shape[1]
-    learner = pairing.learner(obs_dim, act_dim, pairing.config)
-    algo, pairs = _d3rlpy_twin(pairing, learner, obs_dim, act_dim)
+    learner = record.learner(obs_dim, act_dim, record.config(**pairing.config))
+    algo, pairs = _d3rlpy_twin(algorithm, learner, obs_dim, act_dim)
     initial_head = learner.actor.head.weight.detach().clone()
     generator = torch.Generator().manual_seed(1)
     for step in range(1, STEPS + 1):
@@ -145,7 +143,7 @@ def test_the_learner_takes_the_same_gradient_steps_as_d3rlpy(algorithm, transiti
 def test_a_changed_hyperparameter_breaks_the_parity(transitions, monkeypatch):
     """The comparison can fail: TD3+BC with alpha 2.4 against d3rlpy's 2.5 parts at once."""
     off = dataclasses.replace(
-        PAIRINGS["td3bc"], config=TD3BCConfig(hidden=HIDDEN, batch_size=BATCH, alpha=2.4))
+        PAIRINGS["td3bc"], config={**PAIRINGS["td3bc"].config, "alpha": 2.4})
     monkeypatch.setitem(PAIRINGS, "td3bc", off)
     with pytest.raises(AssertionError):
         test_the_learner_takes_the_same_gradient_steps_as_d3rlpy("td3bc", transitions,

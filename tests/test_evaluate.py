@@ -5,10 +5,10 @@ import time
 import numpy as np
 import pytest
 
-from mbbench.benchmark.campaign import run_benchmark
-from mbbench.benchmark.evaluate import evaluate
-from mbbench.benchmark.limits import PeakMemory
-from mbbench.benchmark.rows import ResultRow
+from mbbench.evaluation.clustering import run_clustering
+from mbbench.evaluation.evaluate import evaluate
+from mbbench.evaluation.limits import PeakMemory
+from mbbench.evaluation.rows import ResultRow
 from mbbench.methods import ClusteringMethod
 
 
@@ -54,7 +54,7 @@ class Mutates(ClusteringMethod):
 def test_broken_plugins_give_failed_rows_and_others_still_run(tmp_path):
     results = tmp_path / "results.jsonl"
     start = time.perf_counter()
-    rows = run_benchmark([Raises, WrongLength, ReturnsNaN, Sleeps, "kmeans-taat"], ["toy"],
+    rows = run_clustering([Raises, WrongLength, ReturnsNaN, Sleeps, "kmeans-taat"], ["toy"],
                          results=results, time_limit=1.0, progress=False)
     assert time.perf_counter() - start < 20
     by_method = {r.method: r for r in rows}
@@ -68,7 +68,7 @@ def test_broken_plugins_give_failed_rows_and_others_still_run(tmp_path):
 
 
 def test_broken_plugins_in_worker_processes(tmp_path):
-    rows = run_benchmark([Raises, Sleeps, "kmeans-taat"], ["toy"], results=None, workers=2,
+    rows = run_clustering([Raises, Sleeps, "kmeans-taat"], ["toy"], results=None, workers=2,
                          time_limit=1.0, progress=False)
     statuses = {r.method: r.status for r in rows}
     assert statuses == {"broken-raises": "failed", "broken-sleeps": "failed",

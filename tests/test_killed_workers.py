@@ -6,9 +6,9 @@ import signal
 import numpy as np
 import pytest
 
-from mbbench.benchmark.campaign import run_benchmark
-from mbbench.benchmark.results import ResultStore
 from mbbench.errors import MbbenchError
+from mbbench.evaluation.clustering import run_clustering
+from mbbench.evaluation.results import ResultStore
 from mbbench.methods import ClusteringMethod
 from mbbench.parallel import (
     MEMORY_EXIT_CODE,
@@ -41,7 +41,7 @@ class EatsMemory(ClusteringMethod):
 
 def test_a_killed_worker_is_a_failed_row_and_a_rerun_retries_only_it(tmp_path):
     results = tmp_path / "r.jsonl"
-    rows = run_benchmark([KillsItsWorker, "kmeans-taat", "gmm-bic-taat"], ["toy", "toy-noisy"],
+    rows = run_clustering([KillsItsWorker, "kmeans-taat", "gmm-bic-taat"], ["toy", "toy-noisy"],
                          [0], results=results, workers=2, progress=False)
     by_key = {(r.method, r.dataset): r for r in rows}
     assert len(rows) == 6
@@ -51,28 +51,28 @@ def test_a_killed_worker_is_a_failed_row_and_a_rerun_retries_only_it(tmp_path):
         assert "worker killed by signal 9 (SIGKILL), probably out of memory" in killed.error
         assert by_key["kmeans-taat", dataset].ok and by_key["gmm-bic-taat", dataset].ok
     assert len(ResultStore(results).read()) == 6  # every row written, the failed ones too
-    again = run_benchmark([KillsItsWorker, "kmeans-taat", "gmm-bic-taat"], ["toy", "toy-noisy"],
+    again = run_clustering([KillsItsWorker, "kmeans-taat", "gmm-bic-taat"], ["toy", "toy-noisy"],
                           [0], results=results, workers=2, progress=False)
     assert sorted(r.method for r in again if not r.cached) == ["kills-its-worker"] * 2
 
 
 def test_the_memory_limit_stops_a_runaway_job_before_the_os_does(tmp_path):
     results = tmp_path / "r.jsonl"
-    rows = run_benchmark([EatsMemory, "kmeans-taat"], ["toy"], [0], results=results, workers=1,
+    rows = run_clustering([EatsMemory, "kmeans-taat"], ["toy"], [0], results=results, workers=1,
                          max_memory_gb=1.0, progress=False)
     by_method = {r.method: r for r in rows}
     assert "passed --max-memory 1 GB" in by_method["eats-memory"].error
     assert by_method["kmeans-taat"].ok
     # a rerun under the same or a lower limit would be stopped again: nothing is rerun
     for limit in (1.0, 0.5):
-        again = run_benchmark([EatsMemory, "kmeans-taat"], ["toy"], [0], results=results,
+        again = run_clustering([EatsMemory, "kmeans-taat"], ["toy"], [0], results=results,
                               workers=1, max_memory_gb=limit, progress=False)
         assert all(r.cached for r in again) and len(ResultStore(results).read()) == 2
 
 
 def test_only_a_higher_memory_limit_retries_a_job_it_stopped():
-    from mbbench.benchmark.campaign import _stopped_again
-    from mbbench.benchmark.rows import ResultRow
+    from mbbench.evaluation.clustering import _stopped_again
+    from mbbench.evaluation.rows import ResultRow
 
     class Stopped(Exception):
         def __str__(self):

@@ -2,11 +2,11 @@ import re
 
 import pytest
 
-from mbbench.benchmark.campaign import run_benchmark
-from mbbench.benchmark.rows import ResultRow
+from mbbench.board.page import load_rows, render_markdown
 from mbbench.cli import main
 from mbbench.errors import MbbenchError
-from mbbench.leaderboard import load_rows, render_markdown
+from mbbench.evaluation.clustering import run_clustering
+from mbbench.evaluation.rows import ResultRow
 from mbbench.methods import make_method
 
 #: what a real kmeans-taat row records: its label-shaping hyperparameters
@@ -16,7 +16,7 @@ KMEANS_TAAT_PARAMS = make_method("kmeans-taat").identity_params()[0]
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
     path = tmp_path_factory.mktemp("lb") / "results.jsonl"
-    run_benchmark(["kmeans-taat", "kmeans-actions", "gmm-bic-taat"], ["toy", "toy-noisy"],
+    run_clustering(["kmeans-taat", "kmeans-actions", "gmm-bic-taat"], ["toy", "toy-noisy"],
                   [0, 1], results=path, progress=False)
 
     from mbbench.methods import ClusteringMethod
@@ -27,7 +27,7 @@ def results(tmp_path_factory):
         def fit_predict(self, data, n_clusters=None, seed=0):
             raise ValueError("bad | pipe")
 
-    run_benchmark([Broken], ["toy"], results=path, progress=False)
+    run_clustering([Broken], ["toy"], results=path, progress=False)
     return path
 
 

@@ -10,7 +10,7 @@ from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.methods import make_method
-from mbbench.methods.cluster_policies import ClusterPolicies, StepSample, repair_empty
+from mbbench.methods.blocks.cluster_policies import ClusterPolicies, StepSample, repair_empty
 from mbbench.metrics import adjusted_rand_index
 
 

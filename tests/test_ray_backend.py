@@ -6,7 +6,7 @@ import signal
 
 import pytest
 
-from mbbench.benchmark.campaign import run_benchmark
+from mbbench.evaluation.clustering import run_clustering
 from mbbench.methods import ClusteringMethod
 
 ray = pytest.importorskip("ray")
@@ -38,16 +38,16 @@ def _scores(rows):
 
 def test_ray_gives_the_same_rows_as_loky(tmp_path):
     methods, datasets = ["kmeans-taat", "gmm-bic-taat", "kmeans-actions"], ["toy", "toy-noisy"]
-    on_ray = run_benchmark(methods, datasets, [0, 1], results=tmp_path / "ray.jsonl",
+    on_ray = run_clustering(methods, datasets, [0, 1], results=tmp_path / "ray.jsonl",
                            backend="ray", progress=False)
-    on_loky = run_benchmark(methods, datasets, [0, 1], results=tmp_path / "loky.jsonl",
+    on_loky = run_clustering(methods, datasets, [0, 1], results=tmp_path / "loky.jsonl",
                             workers=2, progress=False)
     assert all(r.ok for r in on_ray) and len(on_ray) == 12
     assert _scores(on_ray) == _scores(on_loky)
 
 
 def test_a_killed_ray_worker_is_a_failed_row(tmp_path):
-    rows = run_benchmark([KillsRayWorker, "kmeans-taat"], ["toy"], [0], results=None,
+    rows = run_clustering([KillsRayWorker, "kmeans-taat"], ["toy"], [0], results=None,
                          backend="ray", progress=False)
     by_method = {r.method: r for r in rows}
     assert by_method["kills-ray-worker"].status == "failed"

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mbbench.benchmark.evaluate import evaluate
 from mbbench.errors import MbbenchError
+from mbbench.evaluation.evaluate import evaluate
 from mbbench.methods import ClusteringMethod, available_methods, register_method, registry
 from mbbench.methods.base import coerce_params
 
@@ -90,7 +90,8 @@ def test_readme_custom_method_example_works(toy):
 
 
 def _pytest(args, cwd):
-    return subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", *args],
+    return subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider",
+                           "-p", "mbbench.evaluation.pytest_plugin", *args],
                           capture_output=True, text=True, cwd=cwd)
 
 
@@ -114,7 +115,9 @@ def test_conformance_suite_passes_a_good_method_and_fails_a_bad_one(tmp_path):
                    "-q", "-rf"], tmp_path)
     assert bad.returncode == 1
     assert "FAILED" in bad.stdout
-    assert "test_deterministic_under_a_seed[unseeded-random]" in bad.stdout
+    failed = [line for line in bad.stdout.splitlines() if line.startswith("FAILED")]
+    assert len(failed) == 1 and "unseeded-random" in failed[0]
+    assert "deterministic_under_a_seed" in failed[0]
 
 
 @pytest.mark.slow

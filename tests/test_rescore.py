@@ -5,20 +5,20 @@ import json
 import numpy as np
 import pytest
 
-from mbbench.benchmark.campaign import planned_row, run_benchmark
-from mbbench.benchmark.labels import LabelStore, labels_sha256
-from mbbench.benchmark.rescore import rescore
-from mbbench.benchmark.results import ResultStore
+from mbbench.board.page import render_markdown
 from mbbench.cli import main
 from mbbench.errors import MbbenchError
-from mbbench.leaderboard import render_markdown
+from mbbench.evaluation.clustering import planned_row, run_clustering
+from mbbench.evaluation.labels import LabelStore, labels_sha256
+from mbbench.evaluation.rescore import rescore
+from mbbench.evaluation.results import ResultStore
 from mbbench.methods.behaviour_aware.method import BehaviourAware
 
 
 @pytest.fixture
 def results(tmp_path):
     path = tmp_path / "r.jsonl"
-    run_benchmark(["kmeans-taat", "kmeans-actions"], ["toy", "toy-noisy"], [0],
+    run_clustering(["kmeans-taat", "kmeans-actions"], ["toy", "toy-noisy"], [0],
                   results=path, progress=False)
     return path
 
@@ -73,7 +73,7 @@ def test_failed_rows_have_no_labels_and_rescore_skips_them(tmp_path):
             raise RuntimeError("boom")
 
     path = tmp_path / "r.jsonl"
-    (row,) = run_benchmark([Raises], ["toy"], results=path, progress=False)
+    (row,) = run_clustering([Raises], ["toy"], results=path, progress=False)
     assert row.labels_sha256 is None and not LabelStore(path).has(row)
     assert [r.outcome for r in rescore([path])] == ["failed-row"]
 

@@ -5,11 +5,11 @@ import sys
 import pytest
 
 from mbbench import storage
-from mbbench.benchmark.campaign import run_benchmark
-from mbbench.benchmark.results import ResultStore
-from mbbench.benchmark.rows import ResultRow
 from mbbench.cli import main
 from mbbench.errors import MbbenchError
+from mbbench.evaluation.clustering import run_clustering
+from mbbench.evaluation.results import ResultStore
+from mbbench.evaluation.rows import ResultRow
 
 
 def test_cli_run_on_fresh_install_builds_toy_on_the_fly(tmp_path, datasets_root):
@@ -28,18 +28,18 @@ def test_cli_run_on_fresh_install_builds_toy_on_the_fly(tmp_path, datasets_root)
 
 def test_rerun_skips_done_rows_unless_forced(tmp_path):
     results = tmp_path / "r.jsonl"
-    run_benchmark(["kmeans-taat"], ["toy"], [0, 1], results=results, progress=False)
-    rows = run_benchmark(["kmeans-taat"], ["toy"], [0, 1, 2], results=results, progress=False)
+    run_clustering(["kmeans-taat"], ["toy"], [0, 1], results=results, progress=False)
+    rows = run_clustering(["kmeans-taat"], ["toy"], [0, 1, 2], results=results, progress=False)
     assert sorted(bool(r.cached) for r in rows) == [False, True, True]
     assert len(ResultStore(results).read()) == 3
-    run_benchmark(["kmeans-taat"], ["toy"], [0], results=results, force=True, progress=False)
+    run_clustering(["kmeans-taat"], ["toy"], [0], results=results, force=True, progress=False)
     assert len(ResultStore(results).read()) == 4
 
 
 def test_params_change_the_key(tmp_path):
     results = tmp_path / "r.jsonl"
-    run_benchmark(["kmeans-taat"], ["toy"], results=results, progress=False)
-    rows = run_benchmark(["kmeans-taat"], ["toy"], params={"kmeans-taat": {"n_init": 2}},
+    run_clustering(["kmeans-taat"], ["toy"], results=results, progress=False)
+    rows = run_clustering(["kmeans-taat"], ["toy"], params={"kmeans-taat": {"n_init": 2}},
                          results=results, progress=False)
     assert not rows[0].cached and rows[0].params["n_init"] == 2
 

@@ -15,9 +15,9 @@ episodes each, so one run gives the score at every budget on the ladder. From th
 * the **final**, **last-three-mean** and **best-checkpoint** scores (CORL reports final and
   best side by side; the mean of the last three damps a swinging curve).
 
-Policies are the downstream campaign's (:class:`~mbbench.benchmark.downstream.PolicyJob`),
+Policies are the downstream campaign's (:class:`~mbbench.evaluation.downstream.PolicyJob`),
 kept in ``<out>/budget.jsonl.policies/`` as each finishes, with trainer state saved at every
-checkpoint and every :data:`~mbbench.downstream.policy.SAVE_EVERY` steps: an interrupted ladder
+checkpoint and every :data:`~mbbench.offline_rl.policy.SAVE_EVERY` steps: an interrupted ladder
 resumes each unfinished policy where it stopped and ends where an uninterrupted one would.
 """
 
@@ -33,12 +33,13 @@ from scipy.stats import kendalltau
 
 from mbbench import catalog
 from mbbench.atomic import write_text_atomic
-from mbbench.benchmark.downstream import PolicyJob, train_policy
-from mbbench.benchmark.policies import PolicyStore, policy_key, rows_sha256
-from mbbench.downstream.policy import TRAINERS, TrainingSpec
-from mbbench.downstream.scores import tier_scale
 from mbbench.errors import MbbenchError
+from mbbench.evaluation.downstream import PolicyJob, train_policy
+from mbbench.evaluation.policies import PolicyStore, policy_key, rows_sha256
+from mbbench.evaluation.scores import tier_scale
 from mbbench.figures import pyplot, save_figure
+from mbbench.offline_rl.algorithms import ALGORITHMS, get_algorithm
+from mbbench.offline_rl.policy import TrainingSpec
 from mbbench.parallel import Crashed, run_parallel
 
 #: Checkpoints of the ladder: a 1-2-5 series, cut at each algorithm's largest budget.
@@ -74,8 +75,8 @@ def parse_steps(text: str | None) -> dict[str, int]:
     steps = dict(DEFAULT_STEPS)
     for item in filter(None, (part.strip() for part in (text or "").split(","))):
         algorithm, _, value = item.partition("=")
-        if algorithm not in TRAINERS or not value.isdigit():
-            raise MbbenchError(f"--steps takes ALGO=N pairs with ALGO in {', '.join(TRAINERS)}, "
+        if algorithm not in ALGORITHMS or not value.isdigit():
+            raise MbbenchError(f"--steps takes ALGO=N pairs with ALGO in {', '.join(ALGORITHMS)}, "
                                f"got {item!r}")
         steps[algorithm] = int(value)
     return steps
@@ -134,10 +135,8 @@ def budget_ladder(datasets: Sequence[str], algorithms: Sequence[str], out: str |
     far (a long ladder's progress, while it runs elsewhere)."""
     out = Path(out)
     steps = {**DEFAULT_STEPS, **(steps or {})}
-    unknown = [a for a in algorithms if a not in TRAINERS]
-    if unknown:
-        raise MbbenchError(f"unknown algorithm(s) {', '.join(unknown)}; known: "
-                           f"{', '.join(TRAINERS)}")
+    for algorithm in algorithms:
+        get_algorithm(algorithm)  # an unknown one fails before any work
     store = PolicyStore(out / "budget.jsonl")
     entries, jobs = _plan(datasets, algorithms, seeds, steps, episodes)
     results = {k: store.get(k) for k in jobs}

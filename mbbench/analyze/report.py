@@ -16,28 +16,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mbbench import catalog
+from mbbench import catalog, paper_numbers
 from mbbench.analyze import paper
 from mbbench.atomic import write_text_atomic
-from mbbench.benchmark.labels import LabelStore
-from mbbench.benchmark.results import ResultStore
 from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
+from mbbench.evaluation.labels import LabelStore
+from mbbench.evaluation.results import ResultStore
 from mbbench.features import taat
 from mbbench.figures import pyplot, save_figure
 
-#: The paper's Table 2: task -> (silhouette, Calinski-Harabasz, Davies-Bouldin), each
-#: (TAAT, single actions).
-PAPER_TABLE2 = {
-    "ant": ((0.641, -0.011), (1802.917, 103.899), (0.602, 4.899)),
-    "halfcheetah": ((0.733, -0.008), (8061.308, 59.783), (0.538, 14.586)),
-    "hopper": ((0.730, -0.066), (51265.402, 136.884), (0.340, 9.651)),
-    "walker2d": ((0.657, -0.021), (10002.706, 133.100), (0.567, 7.539)),
-    "humanoid": ((0.656, 0.102), (8423.113, 301.105), (0.542, 3.441)),
-    "hammer": ((0.130, 0.037), (1188.860, 139.607), (2.461, 4.100)),
-    "door": ((0.399, 0.136), (4932.518, 333.985), (1.410, 3.281)),
-    "pen": ((0.122, 0.049), (2371.950, 172.644), (2.641, 3.946)),
-}
 SCORES = ("silhouette", "calinski_harabasz", "davies_bouldin")
 
 
@@ -234,7 +222,7 @@ def _readme(frames: dict[str, pd.DataFrame], per_behaviour: int, pair_actions: i
              "DB action |", "|---|---|---|---|---|---|---|"]
     for task, part in separation.groupby("task", sort=True):
         by_feature = part.set_index("feature")
-        published = PAPER_TABLE2.get(task)
+        published = paper_numbers.TABLE2.get(task)
         cells = []
         for index, score in enumerate(SCORES):
             for column, feature in enumerate(("TAAT", "action")):

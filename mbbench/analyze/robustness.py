@@ -20,7 +20,7 @@ import pandas as pd
 
 from mbbench import catalog
 from mbbench.atomic import write_text_atomic
-from mbbench.benchmark.campaign import dataset_sha256, run_benchmark
+from mbbench.evaluation.clustering import dataset_sha256, run_clustering
 from mbbench.figures import pyplot, save_figure
 from mbbench.generate.derive import SWEEPS, check_sweep, parse_point, point_id
 
@@ -42,7 +42,7 @@ def robustness(dataset: str, methods: Sequence[str], seeds: Sequence[int],
     # of it) are one measurement: run each distinct dataset once, report it at every point
     shas = {p: dataset_sha256(p) for p in points}
     distinct = list({sha: p for p, sha in reversed(shas.items())}.values())
-    rows = run_benchmark(methods, distinct, seeds, results=results, workers=workers,
+    rows = run_clustering(methods, distinct, seeds, results=results, workers=workers,
                          progress=progress, max_memory_gb=max_memory_gb)
     # keyed by the point run for each distinct dataset: a row that failed before reading its
     # data (a worker over the memory limit) has no dataset hash

@@ -3,7 +3,7 @@
 For every tier of a dataset (its two expert behaviours, its two intermediate ones, its two
 weak ones), learning curves of an offline algorithm trained on each behaviour alone ("uni")
 and on the two together ("multi"): does mixing two behaviours of the same quality already
-hurt? The policies are the downstream campaign's (:mod:`mbbench.benchmark.downstream`): same
+hurt? The policies are the downstream campaign's (:mod:`mbbench.evaluation.downstream`): same
 training spec, same online evaluation, kept in ``<out>/policies.jsonl.policies/`` so a rerun
 or an interrupted run trains only what is missing.
 """
@@ -18,10 +18,10 @@ import pandas as pd
 
 from mbbench import catalog
 from mbbench.atomic import write_text_atomic
-from mbbench.benchmark.downstream import PolicyJob, spec_for, train_policy
-from mbbench.benchmark.policies import PolicyStore, policy_key, rows_sha256
-from mbbench.downstream.scores import tier_scale
 from mbbench.errors import MbbenchError
+from mbbench.evaluation.downstream import PolicyJob, spec_for, train_policy
+from mbbench.evaluation.policies import PolicyStore, policy_key, rows_sha256
+from mbbench.evaluation.scores import tier_scale
 from mbbench.figures import pyplot, save_figure
 from mbbench.parallel import Crashed, run_parallel
 

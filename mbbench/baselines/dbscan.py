@@ -33,9 +33,9 @@ from sklearn.metrics import silhouette_score
 from sklearn.neighbors import NearestNeighbors
 
 from mbbench.errors import MbbenchError
-from mbbench.features import TAAT_KINDS, taat_features
+from mbbench.features import taat_features
 from mbbench.methods.base import ClusteringMethod
-from mbbench.methods.constraints import Interval, OfType, Options
+from mbbench.methods.constraints import TAAT_CONSTRAINTS, Interval, Options
 from mbbench.metrics import adjusted_rand_index
 
 
@@ -77,8 +77,7 @@ class DBSCANTAAT(ClusteringMethod):
         "min_samples_max": [Interval(int, 1)],
         "selection": [Options(("silhouette", "oracle"))],
         "silhouette_samples": [Interval(int, 2)],
-        "standardise": [OfType(bool)],
-        "feature": [Options(TAAT_KINDS)],
+        **TAAT_CONSTRAINTS,
     }
 
     def __init__(self, eps_min: float = 0.1, eps_max: float = 2.0, n_eps: int = 20,

@@ -17,10 +17,10 @@ import numpy as np
 
 from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
-from mbbench.features import TAAT_KINDS, standardise, taat
+from mbbench.features import standardise, taat
 from mbbench.methods.base import ClusteringMethod
-from mbbench.methods.constraints import Interval, OfType, Options
-from mbbench.methods.kmeans import single_thread_kmeans
+from mbbench.methods.blocks.kmeans import single_thread_kmeans
+from mbbench.methods.constraints import TAAT_CONSTRAINTS, Interval, OfType
 
 
 def kmeans_labels(
@@ -118,8 +118,7 @@ class KMeansTAAT(_KMeansBaseline):
     """
 
     name = "kmeans-taat"
-    parameter_constraints = {**_KMeansBaseline.parameter_constraints,
-                             "feature": [Options(TAAT_KINDS)]}
+    parameter_constraints = {**_KMeansBaseline.parameter_constraints, **TAAT_CONSTRAINTS}
 
     def __init__(self, n_init: int = 10, max_fit_samples: int = 100_000,
                  standardise: bool = False, feature: str = "mean"):

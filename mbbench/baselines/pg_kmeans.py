@@ -8,7 +8,7 @@ follow from states, which TAAT (one mean action per trajectory) cannot see.
 
 Implementation choices, one setting for every dataset:
 
-* The policies (:mod:`mbbench.methods.cluster_policies`) are one batched network, trained on
+* The policies (:mod:`mbbench.methods.blocks.cluster_policies`) are one batched network, trained on
   every step of their trajectories: each Adam step draws ``batch_size`` transitions from every
   cluster. They are warm-started from one round to the next, as k-means keeps its centroids.
 * The start is TAAT k-means (``init="taat-kmeans"``) or a uniformly random assignment.
@@ -26,7 +26,7 @@ from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
 from mbbench.features import taat
 from mbbench.methods.base import ClusteringMethod
-from mbbench.methods.cluster_policies import ClusterPolicies, StepSample, repair_empty
+from mbbench.methods.blocks.cluster_policies import ClusterPolicies, StepSample, repair_empty
 from mbbench.methods.constraints import Interval, Options
 
 INITS = ("taat-kmeans", "random")

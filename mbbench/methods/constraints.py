@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from mbbench.errors import MbbenchError
+from mbbench.features import TAAT_KINDS
 
 
 @dataclass(frozen=True)
@@ -76,6 +77,8 @@ class OfType:
 
 NONE = Options((None,))
 Constraint = Interval | Options | OfType
+#: The two hyperparameters of every method that clusters TAAT features (``features.taat``).
+TAAT_CONSTRAINTS = {"standardise": [OfType(bool)], "feature": [Options(TAAT_KINDS)]}
 
 
 def validate_params(owner: str, params: Mapping[str, Any],

@@ -23,14 +23,16 @@ from mbbench.errors import MbbenchError
 from mbbench.methods.base import ClusteringMethod
 
 ENTRY_POINT_GROUP = "mbbench.methods"
+#: The built-in methods, in the order the board's columns show them (the given-K baselines,
+#: then those that estimate K, the paper's method last).
 BUILTIN_METHODS = {
     "kmeans-actions": "mbbench.baselines.kmeans:KMeansActions",
     "kmeans-transitions": "mbbench.baselines.kmeans:KMeansTransitions",
     "kmeans-taat": "mbbench.baselines.kmeans:KMeansTAAT",
-    "dbscan-taat": "mbbench.baselines.dbscan:DBSCANTAAT",
-    "gmm-bic-taat": "mbbench.baselines.model_selection:GMMBICTAAT",
-    "hdbscan-taat": "mbbench.baselines.model_selection:HDBSCANTAAT",
     "pg-kmeans": "mbbench.baselines.pg_kmeans:PGKMeans",
+    "dbscan-taat": "mbbench.baselines.dbscan:DBSCANTAAT",
+    "gmm-bic-taat": "mbbench.baselines.gmm_bic:GMMBICTAAT",
+    "hdbscan-taat": "mbbench.baselines.hdbscan_taat:HDBSCANTAAT",
     "behaviour-aware": "mbbench.methods.behaviour_aware.method:BehaviourAware",
     "behaviour-aware-refined": "mbbench.methods.behaviour_aware.refined:BehaviourAwareRefined",
 }

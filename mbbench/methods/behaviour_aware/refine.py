@@ -6,7 +6,7 @@ board labels): a small spurious cluster of mixed trajectories (HalfCheetah's sev
 trajectories), two or more behaviours in one cluster (Hopper's labels 3 + 4, Pen's 1,500 of
 three behaviours), one behaviour cut in two (a Door expert as 169 + 331), or a cluster that
 took part of another. All are questions about policies, which one Gaussian behaviour-cloning
-policy per cluster (:mod:`mbbench.methods.cluster_policies`) answers. A round:
+policy per cluster (:mod:`mbbench.methods.blocks.cluster_policies`) answers. A round:
 
 1. **Absorb.** Clusters under ``min_cluster`` trajectories (the method's larger of a count
    and a share of the dataset) are dissolved; their trajectories are unassigned (too few to
@@ -58,8 +58,8 @@ from sklearn.metrics import adjusted_rand_score
 
 from mbbench.data import Trajectories
 from mbbench.features import taat
-from mbbench.methods.cluster_policies import ClusterPolicies, StepSample
-from mbbench.methods.kmeans import single_thread_kmeans
+from mbbench.methods.blocks.cluster_policies import ClusterPolicies, StepSample
+from mbbench.methods.blocks.kmeans import single_thread_kmeans
 
 _NEVER = 1e6  # a divergence no merge threshold reaches
 

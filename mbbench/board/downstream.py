@@ -1,0 +1,183 @@
+"""Downstream rows -> the leaderboard's downstream section and its two figures.
+
+Table 7's layout, one table per (algorithm, clustering method): tasks as rows; Multi, Uni*,
+Uni-offline and Oracle Uni* as columns (tier-scale scores, mean ± std over seeds), domain and
+overall averages, and the paper's Table 7 averages beside ours. The figures: score against
+gradient steps for Multi, Uni* and Oracle Uni* per task (the paper's Figure 3), and each
+method's Uni* score against its ARI across datasets.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from mbbench.board.markdown import EMPTY, domain_of, domain_rank, domains, mean_std, table
+from mbbench.errors import MbbenchError
+from mbbench.evaluation.downstream import HEADLINES, ORACLE
+from mbbench.evaluation.rows import ResultRow
+from mbbench.figures import pyplot, save_figure
+from mbbench.offline_rl.algorithms import ALGORITHMS
+
+CURVES_FIGURE = "downstream-curves.png"
+SCATTER_FIGURE = "downstream-vs-ari.png"
+HEADLINE_NAMES = {"multi": "Multi", "uni_star": "Uni*", "uni_offline": "Uni-offline",
+                  "oracle_uni_star": "Oracle Uni*"}
+
+
+def _task_label(row: ResultRow) -> str:
+    label = str(row.task)
+    return label if row.variant in (None, "mixed") else f"{label} ({row.variant})"
+
+
+def _label(algorithm: str) -> str:
+    return ALGORITHMS[algorithm].label if algorithm in ALGORITHMS else algorithm
+
+
+def _group(rows: Sequence[ResultRow]) -> dict[tuple[str, str], dict[str, list[ResultRow]]]:
+    """{(algorithm, method): {task label: its ok rows}}."""
+    groups: dict[tuple[str, str], dict[str, list[ResultRow]]] = defaultdict(
+        lambda: defaultdict(list))
+    for row in rows:
+        if row.ok:
+            groups[(row.training["algorithm"], row.method)][_task_label(row)].append(row)
+    return groups
+
+
+def _scores(rows: Sequence[ResultRow], headline: str) -> np.ndarray:
+    return np.array([r.downstream[headline]["score"] for r in rows], dtype=np.float64)
+
+
+def _order(key: tuple[str, str]) -> tuple:
+    algorithm, method = key
+    algorithms = list(ALGORITHMS)
+    return (algorithms.index(algorithm) if algorithm in algorithms else len(algorithms),
+            method == ORACLE, method)
+
+
+def downstream_section(rows: Sequence[ResultRow]) -> list[str]:
+    """Markdown lines of the downstream section (empty when there are no ok rows)."""
+    groups = _group(rows)
+    if not groups:
+        return []
+    headers = ["task", *(HEADLINE_NAMES[h] for h in HEADLINES), "seeds"]
+    lines = ["## Downstream: policies learned from the clusters", "",
+             "Normalised score on each dataset's tier scale (0 = the tier floor, 1 = the best "
+             "behaviour policy's evaluated return), mean ± std over seeds. Multi: the policy "
+             "learned from the whole dataset. Uni*: the best cluster's policy by online "
+             "evaluation (the paper's). Uni-offline: the cluster with the highest mean return "
+             "in the data, chosen without online evaluation. Oracle Uni*: the best policy over "
+             "the true behaviours.", ""]
+    for (algorithm, method), tasks in sorted(groups.items(), key=lambda kv: _order(kv[0])):
+        example = next(iter(tasks.values()))[0].training
+        lines += [f"### {_label(algorithm)} on the clusters of "
+                  f"{method}", "",
+                  f"{example['steps']:,} gradient steps ({example['backend']} backend), "
+                  f"{example['eval_episodes']} evaluation episodes per policy.", ""]
+        body = []
+        names = sorted(tasks, key=lambda t: (domain_rank(domain_of(t)), t))
+        for task in names:
+            body.append([task, *(mean_std(_scores(tasks[task], h)) for h in HEADLINES),
+                         str(len(tasks[task]))])
+        for domain in domains():
+            members = [t for t in names if domain_of(t) == domain]
+            if members and len(members) < len(names):
+                body.append([f"*{domain} average*", *(_mean_cell(tasks, members, h)
+                                                      for h in HEADLINES), ""])
+        body.append(["**average**", *(_mean_cell(tasks, names, h) for h in HEADLINES), ""])
+        published = ALGORITHMS[algorithm].paper_table7 if algorithm in ALGORITHMS else None
+        if published is not None:
+            uni, multi = published
+            body.append(["*paper, Table 7 average*", f"{multi:.3f}", f"{uni:.3f}", EMPTY, EMPTY,
+                         ""])
+        lines += table(headers, body) + ["", _verdict(tasks, names), ""]
+    return lines
+
+
+def _mean_cell(tasks: dict[str, list[ResultRow]], names: Sequence[str], headline: str) -> str:
+    means = [_scores(tasks[t], headline).mean() for t in names]
+    return f"{np.mean(means):.3f}"
+
+
+def _verdict(tasks: dict[str, list[ResultRow]], names: Sequence[str]) -> str:
+    """One sentence: on how many tasks Uni* beats Multi, and by how much on average."""
+    gains = np.array([_scores(tasks[t], "uni_star").mean() - _scores(tasks[t], "multi").mean()
+                      for t in names])
+    return (f"Uni* beats Multi on {int((gains > 0).sum())} of {len(names)} task(s), by "
+            f"{gains.mean():+.3f} on average.")
+
+
+def render_curves(rows: Sequence[ResultRow], path: str | Path) -> Path:
+    """Score against gradient steps of Multi, Uni* and Oracle Uni* (mean over seeds), one
+    panel per (algorithm, task), for the first clustering method of each algorithm."""
+    plt = pyplot()
+    groups = _group(rows)
+    chosen = {}
+    for algorithm, method in sorted(groups, key=_order):
+        chosen.setdefault(algorithm, method)
+    if not chosen:
+        raise MbbenchError("no successful downstream rows to plot")
+    tasks = sorted({t for a, m in chosen.items() for t in groups[(a, m)]})
+    fig, axes = plt.subplots(len(chosen), len(tasks), squeeze=False,
+                             figsize=(2.8 * len(tasks) + 0.5, 2.4 * len(chosen) + 0.6))
+    for i, (algorithm, method) in enumerate(chosen.items()):
+        for j, task in enumerate(tasks):
+            ax = axes[i, j]
+            for headline in ("multi", "uni_star", "oracle_uni_star"):
+                curves = [r.downstream[headline]["curve"]
+                          for r in groups[(algorithm, method)].get(task, [])]
+                if not curves:
+                    continue
+                steps = [p["step"] for p in curves[0]]
+                mean = np.mean([[p["score"] for p in c] for c in curves], axis=0)
+                ax.plot(steps, mean, marker=".", label=HEADLINE_NAMES[headline],
+                        linestyle="--" if headline == "oracle_uni_star" else "-")
+            ax.set_title(f"{task}: {_label(algorithm)} ({method})",
+                         fontsize=8)
+            ax.set_xlabel("gradient steps", fontsize=7)
+            ax.tick_params(labelsize=7)
+    axes[0, 0].set_ylabel("normalised score")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, ncol=3, loc="upper center")
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.4 / fig.get_figheight()))
+    return save_figure(fig, path)
+
+
+def render_score_vs_ari(rows: Sequence[ResultRow], clustering: Sequence[ResultRow],
+                        path: str | Path) -> Path:
+    """Each clustering method's Uni* score against its ARI on the same dataset (means over
+    seeds), one panel per algorithm."""
+    plt = pyplot()
+    ari: dict[tuple[str, str], list[float]] = defaultdict(list)
+    for row in clustering:
+        if row.ok and row.ari is not None:
+            ari[(row.method, str(row.dataset_sha256))].append(row.ari)
+    points: dict[str, dict[str, list[tuple[float, float]]]] = defaultdict(lambda: defaultdict(list))
+    per_dataset: dict[tuple, list[float]] = defaultdict(list)
+    for row in rows:
+        if row.ok and row.method != ORACLE and (row.method, str(row.dataset_sha256)) in ari:
+            per_dataset[(row.training["algorithm"], row.method, str(row.dataset_sha256))].append(
+                row.downstream["uni_star"]["score"])
+    for (algorithm, method, sha), scores in per_dataset.items():
+        points[algorithm][method].append((float(np.mean(ari[(method, sha)])),
+                                          float(np.mean(scores))))
+    if not points:  # e.g. only oracle rows: say so on the figure the page links to
+        fig, ax = plt.subplots(figsize=(4, 1.2))
+        ax.axis("off")
+        ax.text(0.5, 0.5, "no clustering method with both downstream and ARI rows",
+                ha="center", va="center", fontsize=8)
+        return save_figure(fig, path)
+    fig, axes = plt.subplots(1, len(points), squeeze=False, figsize=(3.6 * len(points), 3.2))
+    for ax, (algorithm, methods) in zip(axes[0], sorted(points.items()), strict=True):
+        for method, xy in sorted(methods.items()):
+            x, y = zip(*xy, strict=True)
+            ax.scatter(x, y, label=method, s=18)
+        ax.set_xlabel("ARI (mean over seeds)", fontsize=8)
+        ax.set_title(_label(algorithm), fontsize=9)
+    axes[0, 0].set_ylabel("Uni* score")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    return save_figure(fig, path)

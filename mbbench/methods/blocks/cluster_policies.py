@@ -1,0 +1,151 @@
+"""One Gaussian behaviour-cloning policy per cluster, all trained as one batched network.
+
+Shared by pg-kmeans (:mod:`mbbench.baselines.pg_kmeans`) and the refinement of
+behaviour-aware (:mod:`mbbench.methods.behaviour_aware.refine`): both judge a trajectory by how
+likely each cluster's policy makes its actions. States and actions are standardised over the
+dataset; each policy is an MLP mean (:class:`~mbbench.methods.blocks.networks.EnsembleMLP`,
+one member per cluster) with a state-independent log standard deviation per
+action dimension. A trajectory's fit to a policy is the mean log-density of its (sampled) steps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from mbbench.data import Trajectories
+from mbbench.features import standardise
+from mbbench.methods.blocks.networks import EnsembleMLP
+
+_LOG_2PI = math.log(2 * math.pi)
+
+
+@dataclass(frozen=True)
+class StepSample:
+    """Up to ``per_trajectory`` random steps of every trajectory, grouped by trajectory, with
+    states and actions standardised over the sample."""
+
+    states: torch.Tensor  # [R, S] standardised
+    actions: torch.Tensor  # [R, A] standardised
+    owner: np.ndarray  # [R] trajectory of each row
+    starts: np.ndarray  # [E + 1] offsets of each trajectory's rows
+
+    @classmethod
+    def of(cls, data: Trajectories, per_trajectory: int, rng: np.random.Generator
+           ) -> StepSample:
+        """``per_trajectory = 0`` keeps every step."""
+        episode = data.episode_index
+        if per_trajectory > 0:
+            order = np.lexsort((rng.random(data.n_transitions), episode))
+            rank = np.arange(data.n_transitions) - data.episode_starts[episode[order]]
+            rows = np.sort(order[rank < per_trajectory])
+        else:
+            rows = np.arange(data.n_transitions)
+        counts = np.bincount(episode[rows], minlength=data.n_episodes)
+        return cls(torch.from_numpy(standardise(data.observations[rows]).astype(np.float32)),
+                   torch.from_numpy(standardise(data.actions[rows]).astype(np.float32)),
+                   episode[rows], np.concatenate([[0], np.cumsum(counts)]))
+
+    def trajectory_means(self, per_row: np.ndarray) -> np.ndarray:
+        """[E, M] mean over each trajectory's rows of the [R, M] values."""
+        lengths = np.diff(self.starts)
+        return np.add.reduceat(per_row, self.starts[:-1], axis=0) / lengths[:, None]
+
+
+class ClusterPolicies:
+    """``n_members`` Gaussian policies with MLP means and per-dimension log stds."""
+
+    def __init__(self, n_members: int, sample: StepSample, hidden: int,
+                 generator: torch.Generator, learning_rate: float):
+        self.sample = sample
+        self.mean = EnsembleMLP(n_members, sample.states.shape[1], hidden, 2, generator,
+                                out_dim=sample.actions.shape[1])
+        self.log_std = torch.nn.Parameter(torch.zeros(n_members, 1, sample.actions.shape[1]))
+        self.optimiser = torch.optim.Adam([*self.mean.parameters(), self.log_std],
+                                          lr=learning_rate)
+
+    @property
+    def n_members(self) -> int:
+        return self.log_std.shape[0]
+
+    @torch.no_grad()
+    def start_from(self, source: ClusterPolicies, members: np.ndarray) -> None:
+        """Member m starts as ``source``'s member ``members[m]`` (a split's two halves begin
+        as their cluster's policy); the optimiser starts afresh."""
+        index = torch.from_numpy(np.asarray(members, dtype=np.int64))
+        for mine, theirs in zip(self.mean.parameters(), source.mean.parameters(), strict=True):
+            mine.copy_(theirs[index])
+        self.log_std.copy_(source.log_std[index])
+
+    def _log_prob(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """[M, B] log-density of ``actions`` ([M, B, A] or [B, A]) given ``states``."""
+        return _gaussian_log_density(actions, self.mean(states), self.log_std)
+
+    def fit(self, member_of_trajectory: np.ndarray, steps: int, batch_size: int,
+            generator: torch.Generator) -> None:
+        """``steps`` Adam steps; member m learns from the rows of the trajectories assigned to
+        it (-1: none). Every step draws ``batch_size`` rows per member."""
+        member = member_of_trajectory[self.sample.owner]
+        kept = np.flatnonzero(member >= 0)
+        order = torch.from_numpy(kept[np.argsort(member[kept], kind="stable")])
+        counts = torch.from_numpy(np.bincount(member[kept], minlength=self.n_members))
+        offsets = torch.cumsum(counts, 0) - counts
+        for _ in range(steps):
+            draw = (torch.rand(self.n_members, batch_size, generator=generator)
+                    * counts[:, None]).long()
+            rows = order[(offsets[:, None] + draw).clamp(max=max(len(order) - 1, 0))]
+            log_prob = self._log_prob(self.sample.states[rows], self.sample.actions[rows])
+            loss = -(log_prob.mean(1) * (counts > 0)).sum()  # a member with no data idles
+            self.optimiser.zero_grad(set_to_none=True)
+            loss.backward()
+            self.optimiser.step()
+
+    @torch.no_grad()
+    def trajectory_fit(self, allowed: np.ndarray | None = None, chunk: int = 32_768
+                       ) -> np.ndarray:
+        """[E, M] mean log-density of every trajectory's sampled actions under every policy;
+        with ``allowed`` ([E, M] bool) only where allowed (-inf elsewhere), member by member,
+        so a split proposal or a held-out test pays for the scores it reads, not for all."""
+        states, actions = self.sample.states, self.sample.actions
+        if allowed is None:
+            parts = [self._log_prob(states[i:i + chunk], actions[i:i + chunk]).T
+                     for i in range(0, states.shape[0], chunk)]
+            return self.sample.trajectory_means(torch.cat(parts).numpy().astype(np.float64))
+        fit = np.full(allowed.shape, -np.inf)
+        lengths = np.diff(self.sample.starts)
+        row_allowed = allowed[self.sample.owner]
+        for m in np.flatnonzero(allowed.any(axis=0)):
+            rows = torch.from_numpy(np.flatnonzero(row_allowed[:, m]))
+            per_row = _gaussian_log_density(actions[rows], self.mean.member(m, states[rows]),
+                                            self.log_std[m])
+            sums = np.bincount(self.sample.owner[rows.numpy()],
+                               weights=per_row.numpy().astype(np.float64),
+                               minlength=allowed.shape[0])
+            fit[allowed[:, m], m] = sums[allowed[:, m]] / lengths[allowed[:, m]]
+        return fit
+
+
+def _gaussian_log_density(actions: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor
+                          ) -> torch.Tensor:
+    """Log-density of ``actions`` under N(mean, exp(log_std)^2) per dimension, summed over
+    the last (action) axis."""
+    z = (actions - mean) / log_std.exp()
+    return -0.5 * (z**2 + 2 * log_std + _LOG_2PI).sum(-1)
+
+
+def repair_empty(labels: np.ndarray, fit: np.ndarray, k: int) -> np.ndarray:
+    """Give each empty cluster the trajectory worst explained by its own cluster (the usual
+    k-means repair), so ``k`` clusters come back."""
+    labels = labels.copy()
+    for empty in np.setdiff1d(np.arange(k), labels):
+        own = fit[np.arange(len(labels)), labels]
+        sizes = np.bincount(labels, minlength=k)
+        movable = sizes[labels] > 1
+        if not movable.any():
+            break
+        worst = np.flatnonzero(movable)[np.argmin(own[movable])]
+        labels[worst] = empty
+    return labels
