@@ -21,6 +21,7 @@ from mbbench.errors import MbbenchError
 
 PRESETS = ("smoke", "standard", "paper")
 VARIANTS = ("mixed", "imbalanced", "noisy")
+#: The task domains, in the order the boards list them (and average them, one row each).
 DOMAINS = ("locomotion", "hand", "toy")
 
 D4RL_SOURCE = "D4RL infos.py REF_MIN_SCORE / REF_MAX_SCORE"
@@ -81,13 +82,21 @@ class Task:
 
     name: str  # short name used in dataset ids: mbbench/<name>/<preset>-<variant>-v0
     env_id: str  # Gymnasium id
-    domain: str  # "locomotion", "hand" or "toy"
+    domain: str  # one of DOMAINS
     ref_random: float | None  # return of a uniformly random policy (normalised score 0)
     ref_expert: float | None  # return of an expert policy (normalised score 1)
     ref_source: str  # where the two reference numbers come from
     recipes: dict[str, Recipe] = field(default_factory=dict)
     notes: str = ""
     tier_floor: str = "random"  # scale 0 of the tiers: "random" reference or "untrained" return
+    #: "module:function" that makes ``env_id`` known to ``gym.make`` (idempotent), for envs
+    #: outside Gymnasium's own registry; None for those inside it
+    register: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.domain not in DOMAINS:
+            raise MbbenchError(f"task {self.name!r}: unknown domain {self.domain!r}; known: "
+                               f"{', '.join(DOMAINS)} (add a new one to tasks.DOMAINS)")
 
     def recipe(self, preset: str) -> Recipe:
         if preset not in self.recipes:
@@ -204,6 +213,8 @@ _ADROIT_NOTE = (
     "v2's corrected hand-to-object reward term (mbbench.generate.adroit_v2); Pen is unaffected."
 )
 
+_ADROIT_REGISTER = "mbbench.generate.adroit_v2:register_adroit_envs"
+
 TASKS: dict[str, Task] = {
     task.name: task
     for task in [
@@ -219,13 +230,15 @@ TASKS: dict[str, Task] = {
              _recipes("SAC", 0.2, 300_000, vecnormalize=True, eval_episodes=10,
                       ppo_extra=CAUTIOUS_PPO)),
         Task("hammer", "mbbench/AdroitHandHammer-v2", "hand", -274.856578, 12794.134825156867,
-             D4RL_SOURCE, HAMMER_RECIPES, _ADROIT_NOTE, tier_floor="untrained"),
+             D4RL_SOURCE, HAMMER_RECIPES, _ADROIT_NOTE, tier_floor="untrained",
+             register=_ADROIT_REGISTER),
         Task("door", "mbbench/AdroitHandDoor-v2", "hand", -56.512833, 2880.5693087298737,
-             D4RL_SOURCE, DOOR_RECIPES, _ADROIT_NOTE),
+             D4RL_SOURCE, DOOR_RECIPES, _ADROIT_NOTE, register=_ADROIT_REGISTER),
         Task("pen", "AdroitHandPen-v1", "hand", 96.262799, 3076.8331017826877,
-             D4RL_SOURCE, PEN_RECIPES, _ADROIT_NOTE),
+             D4RL_SOURCE, PEN_RECIPES, _ADROIT_NOTE, register=_ADROIT_REGISTER),
         Task("toy", "mbbench/PointMass-v0", "toy", None, None,
-             "synthetic task (mbbench.generate.toy); no reference returns"),
+             "synthetic task (mbbench.generate.toy); no reference returns",
+             register="mbbench.generate.point_mass:register_point_mass"),
     ]
 }
 

@@ -80,3 +80,16 @@ def test_bad_options_fail_with_a_reason_before_any_work(monkeypatch):
         row = evaluate("behaviour-aware", data, params={name: value, **extra})
         assert row.status == "failed" and re.search(message, row.error), (name, row.error)
         assert row.error.startswith("bad hyperparameters: behaviour-aware:")
+
+
+def test_a_direct_call_checks_the_hyperparameters_too(monkeypatch):
+    """The base class wraps every fit_predict, so a method called without the evaluator (a
+    notebook, a test) fails on a bad value before any work, naming it."""
+    from mbbench.errors import MbbenchError
+    from mbbench.methods.behaviour_aware import method
+
+    monkeypatch.setattr(method, "seed_set", lambda *a, **k: pytest.fail("work before checks"))
+    data = make_toy_dataset(ToyConfig(n_behaviours=2, episodes_per_behaviour=10))
+    for name in ("behaviour-aware", "behaviour-aware-refined", "kmeans-taat"):
+        with pytest.raises(MbbenchError, match="feature must be one of"):
+            make_method(name, {"feature": "median"}).fit_predict(data, n_clusters=2)

@@ -98,7 +98,6 @@ class DBSCANTAAT(ClusteringMethod):
         return self.selection == "oracle"
 
     def fit_predict(self, data, n_clusters=None, seed=0, ground_truth=None):
-        self.validate_params()
         if self.uses_ground_truth and ground_truth is None:
             raise MbbenchError("dbscan-taat: selection=oracle needs ground_truth= (the "
                                "per-episode true labels; the evaluator passes them)")

@@ -58,7 +58,6 @@ class GMMBICTAAT(ClusteringMethod):
         self.feature = feature
 
     def fit_predict(self, data, n_clusters=None, seed=0):
-        self.validate_params()
         features = taat_features(data, self.feature, self.standardise)
         n = features.shape[0]
         if n < 2:

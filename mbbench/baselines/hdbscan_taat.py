@@ -51,7 +51,6 @@ class HDBSCANTAAT(ClusteringMethod):
         self.feature = feature
 
     def fit_predict(self, data, n_clusters=None, seed=0):
-        self.validate_params()
         features = taat_features(data, self.feature, self.standardise)
         n = features.shape[0]
         size = max(round(self.min_cluster_share * n), self.min_cluster_floor, 2)

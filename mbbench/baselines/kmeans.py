@@ -68,7 +68,6 @@ class _KMeansBaseline(ClusteringMethod):
     def fit_predict(self, data, n_clusters=None, seed=0):
         if n_clusters is None or n_clusters < 1:
             raise MbbenchError(f"{self.name} needs n_clusters >= 1 (given-K track)")
-        self.validate_params()
         features = self.features(data)
         if self.standardise:
             features = standardise(features)

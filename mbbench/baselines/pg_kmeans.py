@@ -76,7 +76,6 @@ class PGKMeans(ClusteringMethod):
     def fit_predict(self, data, n_clusters=None, seed=0):
         if n_clusters is None or n_clusters < 1:
             raise MbbenchError(f"{self.name} needs n_clusters >= 1 (given-K track)")
-        self.validate_params()
         rng = np.random.default_rng(seed)
         generator = torch.Generator().manual_seed(int(rng.integers(2**62)))
         k = min(n_clusters, data.n_episodes)

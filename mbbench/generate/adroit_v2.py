@@ -19,6 +19,7 @@ policies carry over, but the datasets' bytes may differ in the last bits and get
 from __future__ import annotations
 
 import gymnasium as gym
+import gymnasium_robotics
 import numpy as np
 from gymnasium_robotics.envs.adroit_hand.adroit_door import AdroitHandDoorEnv
 from gymnasium_robotics.envs.adroit_hand.adroit_hammer import AdroitHandHammerEnv
@@ -57,8 +58,11 @@ class AdroitHandHammerV2(_CorrectedHandToObject, AdroitHandHammerEnv):
         return float(np.linalg.norm(palm - hammer))
 
 
-def register_v2_envs() -> None:
-    """Register both ids with v1's episode length (200 steps); idempotent."""
+def register_adroit_envs() -> None:
+    """Register gymnasium-robotics' Adroit envs and both v2 ids (with v1's episode length,
+    200 steps); idempotent. The Adroit tasks' registration hook (``Task.register``)."""
+    if "AdroitHandPen-v1" not in gym.registry:
+        gym.register_envs(gymnasium_robotics)
     for env_id, cls in ((DOOR_V2, AdroitHandDoorV2), (HAMMER_V2, AdroitHandHammerV2)):
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point=f"{__name__}:{cls.__name__}",

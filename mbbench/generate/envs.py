@@ -1,12 +1,15 @@
 """Building a task's simulator: one place that knows about registration and build failures.
 
-Adroit environments live in gymnasium-robotics and must be registered before ``gym.make``,
-together with the project's v2-equivalent Door and Hammer (:mod:`.adroit_v2`); MuJoCo
-locomotion ships with Gymnasium. Any failure to build (a missing package, a bad id, a
-broken MuJoCo install) becomes one :class:`~mbbench.errors.MbbenchError` naming the task.
+A task whose env lives outside Gymnasium's own registry names its registration hook in the
+task table (``Task.register``: Adroit's in :mod:`.adroit_v2`, the toy's in
+:mod:`.point_mass`); MuJoCo locomotion ships with Gymnasium. Any failure to build (a missing
+package, a bad id, a broken MuJoCo install) becomes one :class:`~mbbench.errors.MbbenchError`
+naming the task.
 """
 
 from __future__ import annotations
+
+import importlib
 
 import gymnasium as gym
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
@@ -14,30 +17,19 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from mbbench.errors import MbbenchError
 from mbbench.tasks import Task
 
-_REGISTERED_ROBOTICS = False
-
 
 def register_task_envs(task: Task) -> None:
-    """Make ``task.env_id`` known to ``gym.make`` / ``gym.spec`` (Adroit needs this)."""
-    global _REGISTERED_ROBOTICS
-    if task.domain == "toy":
-        from mbbench.generate.point_mass import register_point_mass
-
-        register_point_mass()
+    """Make ``task.env_id`` known to ``gym.make`` / ``gym.spec`` by the task's registration
+    hook; a hook whose package is missing is one clear error naming the task and the package."""
+    if task.register is None:
         return
-    if task.domain != "hand" or _REGISTERED_ROBOTICS:
-        return
+    module, _, function = task.register.partition(":")
     try:
-        import gymnasium_robotics
+        hook = getattr(importlib.import_module(module), function)
     except ImportError as exc:
-        raise MbbenchError(
-            f"task {task.name!r} needs gymnasium-robotics ({exc}); pip install gymnasium-robotics"
-        ) from None
-    gym.register_envs(gymnasium_robotics)
-    from mbbench.generate.adroit_v2 import register_v2_envs
-
-    register_v2_envs()
-    _REGISTERED_ROBOTICS = True
+        raise MbbenchError(f"task {task.name!r} needs a package that is not installed ({exc}); "
+                           f"see the README's install section") from None
+    hook()
 
 
 def make_env(task: Task) -> gym.Env:

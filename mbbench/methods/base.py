@@ -7,7 +7,9 @@ their own names (they are the keyword arguments of ``__init__``, settable from t
 
 from __future__ import annotations
 
+import functools
 import inspect
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import numpy as np
@@ -28,7 +30,8 @@ class ClusteringMethod:
     Optional class attributes:
 
     * ``parameter_constraints``: ``{hyperparameter: [constraint, ...]}`` (see
-      :mod:`mbbench.methods.constraints`), checked by :meth:`validate_params` before any work.
+      :mod:`mbbench.methods.constraints`), checked by :meth:`validate_params` before any work:
+      every subclass's ``fit_predict`` is wrapped to call it first, so no method repeats it.
     * ``runtime_params``: names of hyperparameters that cannot change the labels (an output
       folder, a device). Result rows keep them apart, out of the measurement's identity.
     """
@@ -37,6 +40,12 @@ class ClusteringMethod:
     needs_k: ClassVar[bool] = False
     parameter_constraints: ClassVar[dict[str, list[Constraint]]] = {}
     runtime_params: ClassVar[tuple[str, ...]] = ()
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        own = cls.__dict__.get("fit_predict")
+        if own is not None:
+            cls.fit_predict = _validating(own)
 
     def fit_predict(
         self, data: Trajectories, n_clusters: int | None = None, seed: int = 0
@@ -102,6 +111,19 @@ class ClusteringMethod:
     def __repr__(self) -> str:
         params = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
         return f"{type(self).__name__}({params})"
+
+
+def _validating(fit_predict: Callable) -> Callable:
+    """``fit_predict`` that checks the hyperparameters first: a bad value fails in milliseconds
+    with its name, whoever calls the method (the evaluator, a test, a notebook)."""
+
+    @functools.wraps(fit_predict)
+    def checked(self: ClusteringMethod, data: Trajectories, n_clusters: int | None = None,
+                seed: int = 0, **kwargs: Any) -> np.ndarray:
+        self.validate_params()
+        return fit_predict(self, data, n_clusters, seed, **kwargs)
+
+    return checked
 
 
 def coerce_params(cls: type[ClusteringMethod], raw: dict[str, str]) -> dict[str, Any]:

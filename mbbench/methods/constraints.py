@@ -76,6 +76,8 @@ class OfType:
 
 
 NONE = Options((None,))
+#: A count that must be at least 1.
+POSITIVE_INT = [Interval(int, 1)]
 Constraint = Interval | Options | OfType
 #: The two hyperparameters of every method that clusters TAAT features (``features.taat``).
 TAAT_CONSTRAINTS = {"standardise": [OfType(bool)], "feature": [Options(TAAT_KINDS)]}

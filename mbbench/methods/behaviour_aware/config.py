@@ -12,9 +12,8 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from mbbench.features import TAAT_KINDS
-from mbbench.methods.constraints import NONE, Interval, OfType, Options
+from mbbench.methods.constraints import NONE, POSITIVE_INT, Interval, OfType, Options
 
-_POSITIVE_INT = [Interval(int, 1)]
 _SHARE = [Interval(float, 0, 1)]
 
 
@@ -137,36 +136,36 @@ class BehaviourAwareConfig:
     runtime_params: ClassVar[tuple[str, ...]] = ("device", "diagnostics")
     parameter_constraints: ClassVar[dict] = {
         "feature": [Options(TAAT_KINDS)],
-        "z": _POSITIVE_INT,
+        "z": POSITIVE_INT,
         "g": [Interval(int, 2)],
         "g2_share": [Interval(float, 0, 1, closed="right")],
-        "n_members": _POSITIVE_INT,
-        "hidden": _POSITIVE_INT,
-        "layers": _POSITIVE_INT,
+        "n_members": POSITIVE_INT,
+        "hidden": POSITIVE_INT,
+        "layers": POSITIVE_INT,
         "lr": [Interval(float, 0, closed="neither")],
-        "batch_size": _POSITIVE_INT,
-        "train_steps": _POSITIVE_INT,
+        "batch_size": POSITIVE_INT,
+        "train_steps": POSITIVE_INT,
         "warm_start": [OfType(bool)],
-        "warm_steps": _POSITIVE_INT,
-        "block_steps": _POSITIVE_INT,
+        "warm_steps": POSITIVE_INT,
+        "block_steps": POSITIVE_INT,
         "mixed_share": _SHARE,
         "half_random_share": _SHARE,
         "random_share": _SHARE,
-        "eval_rows": _POSITIVE_INT,
+        "eval_rows": POSITIVE_INT,
         "vote_weight_floor": [Interval(float, 0, 0.5, closed="right")],
         "steps_per_trajectory": [Interval(int, 0)],
         "threshold": [Options(("kde", "poly"))],
         "threshold_grid": [Interval(int, 3)],
         "kde_bandwidth": [Interval(float, 0, closed="neither")],
         "poly_bins": [Interval(int, 2)],
-        "poly_degree": _POSITIVE_INT,
+        "poly_degree": POSITIVE_INT,
         "valley": [Options(("rightmost", "deepest"))],
         "min_valley_depth": _SHARE,
         "unimodal_join_median": _SHARE,
-        "max_rounds": _POSITIVE_INT,
+        "max_rounds": POSITIVE_INT,
         "tolerance": _SHARE,
         "last_cluster_share": _SHARE,
-        "max_clusters": _POSITIVE_INT,
+        "max_clusters": POSITIVE_INT,
         "device": [OfType(str)],
         "diagnostics": [OfType(str), NONE],
     }

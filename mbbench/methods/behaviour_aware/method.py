@@ -50,7 +50,6 @@ class BehaviourAware(BehaviourAwareConfig, ClusteringMethod):
     needs_k = False
 
     def fit_predict(self, data, n_clusters=None, seed=0):
-        self.validate_params()
         rng = np.random.default_rng(seed)
         generator = torch.Generator().manual_seed(int(rng.integers(2**62)))
         device = pick_device(self.device)

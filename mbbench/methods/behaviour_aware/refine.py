@@ -64,7 +64,7 @@ from mbbench.methods.blocks.kmeans import single_thread_kmeans
 _NEVER = 1e6  # a divergence no merge threshold reaches
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class RefineSettings:
     """The refinement's hyperparameters (documented on ``BehaviourAwareRefined``)."""
 

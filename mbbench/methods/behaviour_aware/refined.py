@@ -12,10 +12,10 @@ import numpy as np
 import torch
 
 from mbbench.atomic import write_json_atomic
-from mbbench.methods.behaviour_aware.config import _POSITIVE_INT, BehaviourAwareConfig
+from mbbench.methods.behaviour_aware.config import BehaviourAwareConfig
 from mbbench.methods.behaviour_aware.method import BehaviourAware
 from mbbench.methods.behaviour_aware.refine import Refinement, RefineSettings
-from mbbench.methods.constraints import Interval
+from mbbench.methods.constraints import POSITIVE_INT, Interval
 
 
 @dataclass
@@ -83,12 +83,12 @@ class BehaviourAwareRefined(BehaviourAware):
 
     parameter_constraints: ClassVar[dict] = {
         **BehaviourAwareConfig.parameter_constraints,
-        "refine_rounds": _POSITIVE_INT,
-        "refine_pg_rounds": _POSITIVE_INT,
-        "refine_steps": _POSITIVE_INT,
-        "refine_test_steps": _POSITIVE_INT,
-        "refine_hidden": _POSITIVE_INT,
-        "refine_batch_size": _POSITIVE_INT,
+        "refine_rounds": POSITIVE_INT,
+        "refine_pg_rounds": POSITIVE_INT,
+        "refine_steps": POSITIVE_INT,
+        "refine_test_steps": POSITIVE_INT,
+        "refine_hidden": POSITIVE_INT,
+        "refine_batch_size": POSITIVE_INT,
         "refine_learning_rate": [Interval(float, 0, closed="neither")],
         "refine_steps_per_trajectory": [Interval(int, 0)],
         "min_cluster": [Interval(int, 2)],
@@ -104,7 +104,6 @@ class BehaviourAwareRefined(BehaviourAware):
 
     def refine(self, data, extracted: np.ndarray, seed: int = 0) -> np.ndarray:
         """The refinement alone, from given labels (the extraction's, or any clustering's)."""
-        self.validate_params()
         rng = np.random.default_rng([seed, 1])  # its own stream: the extraction is unchanged
         generator = torch.Generator().manual_seed(int(rng.integers(2**62)))
         refinement = Refinement(data, self.settings(data.n_episodes), rng, generator)
@@ -119,9 +118,12 @@ class BehaviourAwareRefined(BehaviourAware):
     def settings(self, n_episodes: int) -> RefineSettings:
         """The refinement's settings for a dataset of ``n_episodes`` trajectories."""
         return RefineSettings(
-            self.refine_rounds, self.refine_pg_rounds, self.refine_steps,
-            self.refine_test_steps, self.refine_hidden, self.refine_batch_size,
-            self.refine_learning_rate, self.refine_steps_per_trajectory,
-            max(self.min_cluster, int(np.ceil(self.min_cluster_share * n_episodes))),
-            self.split_min, self.split_divergence, self.merge_divergence,
-            self.relative_divergence)
+            rounds=self.refine_rounds, pg_rounds=self.refine_pg_rounds,
+            steps=self.refine_steps, test_steps=self.refine_test_steps,
+            hidden=self.refine_hidden, batch_size=self.refine_batch_size,
+            learning_rate=self.refine_learning_rate,
+            steps_per_trajectory=self.refine_steps_per_trajectory,
+            min_cluster=max(self.min_cluster, int(np.ceil(self.min_cluster_share * n_episodes))),
+            split_min=self.split_min, split_divergence=self.split_divergence,
+            merge_divergence=self.merge_divergence,
+            relative_divergence=self.relative_divergence)
