@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
 from mbbench.data import Trajectories
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
@@ -46,6 +47,16 @@ def override_recipe(monkeypatch):
 def toy() -> Trajectories:
     """The default toy dataset: 6 behaviours x 40 episodes."""
     return make_toy_dataset()
+
+
+@pytest.fixture(scope="session")
+def tiered() -> Trajectories:
+    """The downstream toy (``toy-tiered``, ``catalog.TIERED_TOY``): 2 expert, 2 intermediate
+    and 2 weak behaviours whose actions differ in quality, not only in kind."""
+    from mbbench.catalog import TIERED_TOY
+
+    torch.set_num_threads(1)
+    return make_toy_dataset(TIERED_TOY)
 
 
 @pytest.fixture(scope="session")

@@ -12,11 +12,6 @@ from mbbench.errors import MbbenchError
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
 
 
-@pytest.fixture(scope="module")
-def toy():
-    return make_toy_dataset(ToyConfig())
-
-
 def test_taat_separates_the_behaviours_better_than_single_actions(toy):
     scores = paper.separation(toy, per_behaviour=500).set_index("feature")
     assert scores.loc["TAAT", "silhouette"] > scores.loc["action", "silhouette"] + 0.3

@@ -7,7 +7,6 @@ import pytest
 import torch
 
 from mbbench.errors import MbbenchError
-from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.offline_rl.algorithms import ALGORITHMS
 from mbbench.offline_rl.batches import Transitions
 from mbbench.offline_rl.bc import BCConfig
@@ -15,14 +14,6 @@ from mbbench.offline_rl.online import evaluate_online
 from mbbench.tasks import get_task
 
 train_bc = ALGORITHMS["bc"].train
-
-TIERED = ToyConfig(layout="tiered", separation=0.5, episodes_per_behaviour=20, seed=4)
-
-
-@pytest.fixture(scope="module")
-def tiered():
-    torch.set_num_threads(1)
-    return make_toy_dataset(TIERED)
 
 
 @pytest.mark.slow

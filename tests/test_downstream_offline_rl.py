@@ -7,20 +7,17 @@ import pytest
 import torch
 
 from mbbench.errors import MbbenchError
-from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.offline_rl.algorithms import ALGORITHMS
 from mbbench.offline_rl.batches import Transitions
 from mbbench.offline_rl.online import evaluate_online
 from mbbench.tasks import get_task
 
-TIERED = ToyConfig(layout="tiered", separation=0.5, episodes_per_behaviour=20, seed=4)
 CRITICS = ("crr", "td3bc", "iql")  # the algorithms that learn from the rewards
 
 
 @pytest.fixture(scope="module")
-def mix():
-    torch.set_num_threads(1)
-    return Transitions.of_episodes(make_toy_dataset(TIERED))
+def mix(tiered):
+    return Transitions.of_episodes(tiered)
 
 
 @pytest.mark.slow

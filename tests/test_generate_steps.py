@@ -361,11 +361,9 @@ def test_normalised_training_resumes_with_its_observation_statistics(tmp_path, m
     np.testing.assert_allclose(exported["obs_mean"].numpy(), statistics.obs_rms.mean)
 
 
-def test_collected_tiers_are_measured_on_the_data():
+def test_collected_tiers_are_measured_on_the_data(toy):
     from mbbench.generate.mix import collected_tiers, format_collected_tiers
-    from mbbench.generate.toy import make_toy_dataset
-
-    data = make_toy_dataset()
+    data = toy
     means = data.summary()["mean_return_per_label"]
     ranked = sorted(means, key=means.get, reverse=True)  # labels from best to worst
     policies = [{"label": int(label), "tier": tier}

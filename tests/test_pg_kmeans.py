@@ -8,7 +8,6 @@ import torch
 
 from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
-from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.methods import make_method
 from mbbench.methods.blocks.cluster_policies import ClusterPolicies, StepSample, repair_empty
 from mbbench.metrics import adjusted_rand_index
@@ -31,10 +30,9 @@ def mirrored_behaviours(n_episodes: int = 40, length: int = 30, seed: int = 0) -
                                     np.arange(0, n + 1, length), labels=labels)
 
 
-def test_it_recovers_the_easy_toys_behaviours():
+def test_it_recovers_the_easy_toys_behaviours(toy):
     """From TAAT k-means (the default start); from a uniformly random start the hard
     reassignment stalls in a local optimum (ARI 0.44-0.48 on seeds 0-2), as k-means does."""
-    toy = make_toy_dataset(ToyConfig())
     labels = make_method("pg-kmeans").fit_predict(toy, n_clusters=6, seed=0)
     assert adjusted_rand_index(toy.labels, labels) > 0.99
 

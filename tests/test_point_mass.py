@@ -5,12 +5,11 @@ import numpy as np
 import pytest
 
 from mbbench.generate.envs import make_env
-from mbbench.generate.toy import make_toy_dataset
 from mbbench.tasks import get_task
 
 
-def test_the_env_replays_a_toy_episode_exactly():
-    data = make_toy_dataset()
+def test_the_env_replays_a_toy_episode_exactly(toy):
+    data = toy
     env = make_env(get_task("toy"))
     assert env.spec.id == "mbbench/PointMass-v0" and env.spec.max_episode_steps == 100
     for episode in (0, 7):
