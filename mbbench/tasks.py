@@ -119,21 +119,14 @@ STANDARD_PPO = (("n_steps", 512), ("batch_size", 64))
 SMOKE_PPO = (("n_steps", 256), ("batch_size", 64), ("n_epochs", 4))
 
 
-#: Walker2d behind VecNormalize is bimodal over seeds: of six, two reached ~4,000 and four
-#: plateaued at 1,800-2,100, which left no seed for the intermediate band (0.55-0.70 of the
-#: best); it trains eight seeds and the selection keeps the six that fit the tiers best.
-#: Ant: with PPO's initial action std of 1 the ant flips over and learns to fall (returns 20-80
-#: by 100k steps, with or without VecNormalize); std 0.37 (log std -1) behind VecNormalize
-#: walks (one-seed trial: 1,420 at 100k, 1,891 at 300k steps). Humanoid, same recipe: 508 at
-#: 50k and 570-720 from 100k on, against ~460 after 300k with the defaults.
+#: PPO's initial action std of 1 made Ant flip and fall; log std -1 behind VecNormalize walks
+#: (also Walker2d's, Humanoid's, Pen's and Door's recipe). Why: docs/generation.md.
 CAUTIOUS_PPO = (("policy_kwargs", {"log_std_init": -1.0}),)
-#: Ant's collection noise. Under N(0, 0.2) the PPO walkers barely beat standing still (-v1:
-#: untrained 825, best contender 1,112, tiers unordered in the data); under N(0, 0.1), 20
-#: episodes each: untrained 963, early checkpoints 1,046-1,078, the best 1,363-1,422.
+#: Ant's collection noise: under N(0, 0.2) its tiers did not hold in the data.
 ANT_SIGMA = 0.1
 
 
-def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
+def default_recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
              vecnormalize: bool = False, eval_episodes: int = 5,
              ppo_extra: tuple[tuple[str, Any], ...] = (),
              standard_seeds: int = 6, select_episodes: int = 50,
@@ -156,53 +149,27 @@ def _recipes(paper_algorithm: str, paper_sigma: float, standard_steps: int,
     }
 
 
-#: Pen, the one Adroit task where PPO learned here: VecNormalize, log std -1, and 100 evaluation
-#: episodes (on 25 the goal-to-goal spread of +-2,000 hid any trend). One-seed trial, mean of
-#: 100 episodes (standard error 100-300): 232 (step 0), 48, 370, 382, 674, 617, 1,462 (300k),
-#: 1,976 (400k), 1,665, 799 (600k). Not yet run at size.
-PEN_RECIPES = _recipes("SAC", 0.2, 400_000, vecnormalize=True, eval_episodes=100,
+#: Pen: VecNormalize, log std -1, 100 evaluation episodes (25 hid any trend); docs/generation.md.
+PEN_RECIPES = default_recipes("SAC", 0.2, 400_000, vecnormalize=True, eval_episodes=100,
                        ppo_extra=CAUTIOUS_PPO, select_episodes=200)
 
-#: Door, on the corrected (v2) reward: PPO behind VecNormalize with log std -1 (probe, one seed,
-#: 10 deterministic episodes): about -52 at 400k steps, 345 at 600k (door opened in 3 of 10),
-#: 2,012 at 800k (9 of 10), 1,417 at 1M (9 of 10). One seed's curve spans weak to expert, so six
-#: seeds of 1M steps (about 15 minutes each on one core) give the tiers from the random floor,
-#: as in the paper. On v1's reward (wrong-signed hand-to-handle term) no seed ever opened the
-#: door. Door's return hardly varies between episodes of one policy, so 10 evaluation episodes.
-DOOR_RECIPES = _recipes("TD3", 0.2, 1_000_000, vecnormalize=True, eval_episodes=10,
+#: Door, on the corrected (v2) reward: one seed's 1M-step curve spans weak to expert, so the
+#: tiers come from the random floor; 10 evaluation episodes (its return hardly varies).
+DOOR_RECIPES = default_recipes("TD3", 0.2, 1_000_000, vecnormalize=True, eval_episodes=10,
                         ppo_extra=CAUTIOUS_PPO)
 
-#: Hammer: v1's reward has Door's sign error, but only in its small (x0.1) hand-to-hammer term
-#: (the standard preset now trains on v2, which fixes it; the trial below ran on v1), and
-#: the nail terms (-10 x nail depth left, +25/+75 bonuses) dominate, so PPO behind VecNormalize
-#: learns to strike the nail. One-seed trial, 10 episodes per checkpoint: -232 (step 0), -236,
-#: -267, -219 (80k), +4.7 +- 148 (106k), -39, -82 (150k); at 106k the nail goes 0.03-0.04 m in
-#: on 3 of 10 episodes. The learning is a jump (checkpoints every 1/20 of the budget). An
-#: episode either drives the nail (10,000-20,000) or not (-100 to -230), so 20 episodes measure a
-#: checkpoint to +-1,100 (a third of the tier scale): the selection's contenders are measured
-#: again on 300 episodes (``select_episodes``, see ``generate/confirm.py``). On the corrected
-#: reward 240k steps were too few (six seeds, best deterministic checkpoints 479, 422, 3,436,
-#: 844, -28, 1,065, still jumping at 220-240k; one expert, intermediate and weak tiers
-#: overlapping in the data), so the standard preset trains 1M steps, as Door.
-HAMMER_RECIPES = _recipes("SAC", 0.2, 1_000_000, vecnormalize=True, eval_episodes=20,
+#: Hammer: an episode drives the nail or not, so contenders are measured again on 300
+#: episodes (``select_episodes``); 1M steps, as Door. Why: docs/generation.md.
+HAMMER_RECIPES = default_recipes("SAC", 0.2, 1_000_000, vecnormalize=True, eval_episodes=20,
                           select_episodes=300)
 
 
-#: Ant's standard preset trains SAC (SB3 defaults, as rl-baselines3-zoo's Ant recipe: 10k
-#: random steps first; one env, no VecNormalize), 200k steps per seed with a checkpoint every
-#: 10k, collected under N(0, 0.1). PPO was tried at 300k (the `-v2` zoo) and continued to 1M:
-#: its deterministic curves swing between ~700 and ~1,900 and its behaviour policies return at
-#: most ~1,570 +- 660, too close together and too spread for tiers that hold in the data (zoo
-#: README). SAC runs about 46-70 gradient steps per second on one core here, so the six seeds
-#: take several sessions of background training; each resumes from its last checkpoint.
-#: SAC's curve, unlike the cautious PPO's, passes through falling gaits first (seed 0: 984
-#: untrained, 138-570 from 20k to 120k steps, 1,000-1,243 from 130k), so its tiers are measured
-#: from the random reference like the other locomotion tasks' (the PPO `-v2` selection, whose
-#: every checkpoint stood or walked, used the untrained return and keeps it in its record);
-#: the 10k checkpoint, before the first gradient step, is the untrained network and is skipped.
+#: Ant's standard preset trains SAC (rl-baselines3-zoo's recipe, 200k steps, a checkpoint
+#: every 10k, collected under N(0, 0.1)): PPO's tiers did not hold in the data. The 10k
+#: checkpoint, before the first gradient step, is the untrained network and is skipped.
 ANT_SAC = (("learning_starts", 10_000), ("buffer_size", 200_000))
 ANT_RECIPES = {
-    **_recipes("SAC", 0.2, 200_000),  # smoke and paper as every task's; standard replaced
+    **default_recipes("SAC", 0.2, 200_000),  # smoke and paper as every task's; standard replaced
     "standard": Recipe("SAC", 200_000, 6, 10_000, 10, 100_000, ANT_SIGMA, n_envs=1,
                        hyperparameters=ANT_SAC, select_episodes=50),
 }
@@ -219,15 +186,15 @@ TASKS: dict[str, Task] = {
     task.name: task
     for task in [
         Task("halfcheetah", "HalfCheetah-v5", "locomotion", -280.178953, 12135.0, D4RL_SOURCE,
-             _recipes("SAC", 0.15, 300_000)),
+             default_recipes("SAC", 0.15, 300_000)),
         Task("hopper", "Hopper-v5", "locomotion", -20.272305, 3234.3, D4RL_SOURCE,
-             _recipes("TD3", 0.2, 300_000)),
+             default_recipes("TD3", 0.2, 300_000)),
         Task("walker2d", "Walker2d-v5", "locomotion", 1.629008, 4592.3, D4RL_SOURCE,
-             _recipes("SAC", 0.15, 300_000, vecnormalize=True, standard_seeds=8)),
+             default_recipes("SAC", 0.15, 300_000, vecnormalize=True, standard_seeds=8)),
         Task("ant", "Ant-v5", "locomotion", -325.6, 3879.7, D4RL_SOURCE, ANT_RECIPES),
         Task("humanoid", "Humanoid-v5", "locomotion", None, None,
              "D4RL has no humanoid references; normalised scores are not reported",
-             _recipes("SAC", 0.2, 300_000, vecnormalize=True, eval_episodes=10,
+             default_recipes("SAC", 0.2, 300_000, vecnormalize=True, eval_episodes=10,
                       ppo_extra=CAUTIOUS_PPO)),
         Task("hammer", "mbbench/AdroitHandHammer-v2", "hand", -274.856578, 12794.134825156867,
              D4RL_SOURCE, HAMMER_RECIPES, _ADROIT_NOTE, tier_floor="untrained",

@@ -102,11 +102,15 @@ def _torch_minibatch(batch: Transitions):
         intervals=torch.ones_like(column), device="cpu:0")
 
 
-def test_every_algorithm_has_a_pairing():
-    assert set(PAIRINGS) == set(ALGORITHMS), "add a Pairing for every algorithm in ALGORITHMS"
+#: every algorithm with a d3rlpy counterpart must take its gradient steps
+WITH_D3RLPY = [name for name, record in ALGORITHMS.items() if record.d3rlpy_config]
 
 
-@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_every_algorithm_with_a_d3rlpy_counterpart_has_a_pairing():
+    assert set(PAIRINGS) == set(WITH_D3RLPY), "add a Pairing for every such algorithm"
+
+
+@pytest.mark.parametrize("algorithm", WITH_D3RLPY)
 def test_the_learner_takes_the_same_gradient_steps_as_d3rlpy(algorithm, transitions,
                                                                monkeypatch):
     pairing, record = PAIRINGS[algorithm], ALGORITHMS[algorithm]

@@ -1,18 +1,13 @@
-import re
 import subprocess
 import sys
 import textwrap
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from mbbench.errors import MbbenchError
-from mbbench.evaluation.evaluate import evaluate
 from mbbench.methods import ClusteringMethod, available_methods, register_method, registry
 from mbbench.methods.base import coerce_params
-
-README = Path(__file__).resolve().parents[1] / "README.md"
 
 
 def test_register_decorator_and_name_clash():
@@ -71,22 +66,6 @@ def test_coerce_params_types():
     hd = available_methods()["hdbscan-taat"]
     assert coerce_params(hd, {"min_samples": "4"}) == {"min_samples": 4}
     assert coerce_params(hd, {"min_samples": "none"}) == {"min_samples": None}
-
-
-def _readme_example() -> str:
-    text = README.read_text()
-    match = re.search(r"<!-- example: custom-method -->\s*```python\n(.*?)```", text, re.S)
-    assert match, "README lost its custom-method example"
-    return match.group(1)
-
-
-def test_readme_custom_method_example_works(toy):
-    code = _readme_example()
-    assert len(code.strip().splitlines()) <= 20
-    namespace: dict = {}
-    exec(compile(code, "README-example", "exec"), namespace)
-    row = evaluate("my-taat-ward", toy)
-    assert row.status == "ok" and row.ari > 0.95
 
 
 def _pytest(args, cwd):

@@ -133,8 +133,7 @@ def _analyses_section(analyses: Sequence[tuple[str, str]]) -> list[str]:
     if not analyses:
         return []
     return (["## Analyses", "", "Made by `mbbench analyze paper|uni-vs-multi|robustness|budget` "
-             "(each "
-             "command is on its page and in the README's Analyses section).", ""]
+             "(each command is on its page and in docs/analyses.md).", ""]
             + [f"* [{title}]({path})" for path, title in analyses] + [""])
 
 

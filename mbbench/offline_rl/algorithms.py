@@ -30,7 +30,7 @@ class Algorithm:
     label: str  # how the board writes it ("TD3+BC")
     learner_ref: str  # "module:Class" of the lean torch learner (d3rlpy's update rule)
     config_ref: str  # "module:Class" of its hyperparameters, d3rlpy's defaults
-    d3rlpy_config: str  # the d3rlpy.algos config class of the reference backend
+    d3rlpy_config: str | None = None  # d3rlpy.algos config class (None: no reference backend)
 
     @property
     def learner(self) -> type:

@@ -60,6 +60,8 @@ def train_d3rlpy(algorithm: str, data: Trajectories, rows: np.ndarray | None, st
     (all when None); returns its predict function. Training pauses at each of ``checkpoints``
     to call ``on_checkpoint(step, predict)`` (d3rlpy's ``fit`` continues where it stopped)."""
     record = get_algorithm(algorithm)
+    if record.d3rlpy_config is None:
+        raise MbbenchError(f"{record.label} has no d3rlpy counterpart; use --backend torch")
     d3rlpy = _d3rlpy()
     d3rlpy.seed(seed)
     algo = getattr(d3rlpy.algos, record.d3rlpy_config)().create(device="cpu:0")

@@ -1,43 +1,27 @@
 """The refinement of ``behaviour-aware-refined``: fix the extraction's clusters, and K, by the
-clusters' policies.
+clusters' policies (one Gaussian behaviour-cloning policy per cluster,
+:mod:`mbbench.methods.blocks.cluster_policies`). A round:
 
-The paper's extraction gets most trajectories right but K wrong in a few ways (see the stored
-board labels): a small spurious cluster of mixed trajectories (HalfCheetah's seventh, 11
-trajectories), two or more behaviours in one cluster (Hopper's labels 3 + 4, Pen's 1,500 of
-three behaviours), one behaviour cut in two (a Door expert as 169 + 331), or a cluster that
-took part of another. All are questions about policies, which one Gaussian behaviour-cloning
-policy per cluster (:mod:`mbbench.methods.blocks.cluster_policies`) answers. A round:
-
-1. **Absorb.** Clusters under ``min_cluster`` trajectories (the method's larger of a count
-   and a share of the dataset) are dissolved; their trajectories are unassigned (too few to
-   learn a policy from, as the paper's last-cluster rule has it for the extraction).
-2. **Reassign.** Policy-Guided K-means from the current clusters: every trajectory moves to
-   the cluster whose policy gives its actions the highest mean log-likelihood, to a fixed
-   point. Unassigned trajectories find their cluster here.
+1. **Absorb.** Clusters under ``min_cluster`` trajectories (the larger of a count and a share
+   of the dataset) are dissolved and their trajectories unassigned: too few to learn from.
+2. **Reassign.** Policy-Guided K-means from the current clusters: every trajectory moves to the
+   cluster whose policy gives its actions the highest mean log-likelihood, to a fixed point.
 3. **Merge.** The *held-out divergence* of two clusters: fresh policies learn from a random
    half of each cluster's trajectories; on the other half, the median over i's held-out
    trajectories of how much better i's policy explains them than j's (mean log-density per
-   step and action dimension), taken the smaller way round. Clusters closer than their
-   *line* join (average linkage of divergence / line, cut at 1). A cluster under
-   ``split_min / 2`` trajectories never merges: its policy is too poor to judge by (the toy's
-   8-trajectory behaviours score -0.56 to -0.81, "the same", against every cluster).
+   step and action dimension), taken the smaller way round. Clusters closer than their *line*
+   join (average linkage of divergence / line, cut at 1). A cluster under ``split_min / 2``
+   trajectories never merges: its policy is too poor to judge by.
 4. **Split.** Every cluster of at least ``2 * split_min`` trajectories is cut in two by a
-   2-means of its trajectories' TAATs, then by a Policy-Guided 2-means inside it, both halves
-   starting from the cluster's policy (all clusters in one batched network); a half under
-   ``split_min`` withdraws the proposal. A split stands where the halves' held-out divergence
-   reaches the line.
+   2-means of its TAATs, then a Policy-Guided 2-means inside it; a half under ``split_min``
+   withdraws the proposal. A split stands where the halves' held-out divergence reaches the
+   line.
 
 **The line** between one behaviour and two is relative (:func:`two_behaviour_line`):
-``relative_divergence`` of the divergence to the nearest *other* cluster (for a pair, either
-one's nearest third; for a split, the cluster's nearest other), never under
-``merge_divergence``. A fixed line cannot serve every dataset, because the divergence's scale
-differs by task. Measured on the board's own decisions (README, "Finding K exactly"), distinct
-behaviours are 0.06-1.6 apart and at least 0.41 of their nearest other's divergence. One
-behaviour cut in two scores up to 0.19 where the others are 0.8-1.4 away: Pen's and Hammer's
-behaviours whose episodes fill two parts of the state space, where each half's policy
-extrapolates badly to the other's; on the standard datasets that is at most 0.19 of the
-scale. (On the toy, where every behaviour is close to the next, the floor decides.) Where
-there is no other cluster (a split of the only one), the line is ``split_divergence``.
+``relative_divergence`` of the divergence to the nearest *other* cluster, never under
+``merge_divergence``; ``split_divergence`` where there is no other cluster. It is relative
+because the divergence's scale differs by task; the measurements behind the defaults are in
+``docs/refinement.md``.
 
 Rounds repeat until one neither merges nor splits; if ``rounds`` run out first, a last
 reassignment settles the boundaries. Policies learn from, and judge, at most

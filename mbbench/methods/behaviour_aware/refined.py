@@ -47,16 +47,14 @@ class BehaviourAwareRefined(BehaviourAware):
         Fewest trajectories of a cluster, as a count and as a share of the dataset's (the
         larger applies); smaller clusters are dissolved and their trajectories reassigned.
         The share, 3%, is about half the benchmark's smallest behaviour (1/18 of the
-        imbalanced variant, 5.6%) and above the extraction's spurious clusters on the
-        standard board (1.0-2.5% of the trajectories).
+        imbalanced variant).
     split_min : int
         Fewest trajectories of each half of a proposed split.
     relative_divergence : float
         Two clusters (or a split's two halves) count as two behaviours when their held-out
         divergence (nats per step and action dimension) is at least this share of the
         divergence to the nearest other cluster: the dataset's own scale of "another
-        behaviour", from about 0.06-0.14 on the toy and 0.13-0.3 on HalfCheetah and Hopper
-        noisy to 0.8-1.4 on Pen and Hammer (README, "Finding K exactly").
+        behaviour" (the measurements behind 0.3: docs/refinement.md).
     merge_divergence : float
         The line's floor: clusters closer than this always count as one behaviour.
     split_divergence : float
