@@ -28,3 +28,14 @@ def save_figure(fig, path: str | Path, dpi: int = 110) -> Path:
         fig.savefig(tmp, dpi=dpi, format="png")
     pyplot().close(fig)
     return path
+
+
+def save_curve_panels(fig, axes, path: str | Path, ylabel: str = "normalised score") -> Path:
+    """Finish a row of learning-curve panels (gradient steps on x, a legend each, the score on
+    the first panel's y axis) and save them: the analyses' curve figures share this layout."""
+    for ax in axes[0]:
+        ax.set_xlabel("gradient steps", fontsize=7)
+        ax.legend(fontsize=6)
+    axes[0, 0].set_ylabel(ylabel)
+    fig.tight_layout()
+    return save_figure(fig, path)

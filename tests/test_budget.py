@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from mbbench.analyze import budget
+from mbbench.evaluation.scores import curve_summary
 from mbbench.errors import MbbenchError
 from mbbench.offline_rl.policy import TrainingSpec
 
@@ -49,7 +50,7 @@ def test_the_plateau_is_the_first_checkpoint_near_the_best_score_from_there_on()
     assert budget.plateau(steps, [0.1, 0.5, 0.8, 0.83, 0.79, 0.86], tolerance=0.0) == 50_000
     with pytest.raises(MbbenchError, match="one score per checkpoint"):
         budget.plateau(steps, [0.1])
-    assert budget.final_scores([0.2, 0.9, 0.5, 0.4]) == pytest.approx(
+    assert curve_summary([0.2, 0.9, 0.5, 0.4]) == pytest.approx(
         {"final": 0.4, "last3": 0.6, "best": 0.9})
 
 

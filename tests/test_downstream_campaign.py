@@ -150,6 +150,27 @@ def test_the_board_gets_a_downstream_section_in_table_7s_layout(tmp_path):
         assert (tmp_path / "board" / figure).stat().st_size > 1000
 
 
+def test_the_board_keeps_each_budget_in_its_own_table_and_never_averages_across(tmp_path):
+    """Rows of 20 and 40 gradient steps: two tables, each named by its budget, with its own
+    average; an average over both is refused; every table has final / last-3 / best."""
+    from mbbench.board import downstream as board
+    from mbbench.evaluation.scores import curve_summary
+
+    short = run(tmp_path, methods=["oracle"], steps=20, eval_every=5)
+    long = run(tmp_path, methods=["oracle"], steps=40, eval_every=10)
+    section = "\n".join(board.downstream_section(short + long))
+    assert "### BC on the clusters of oracle, 20 steps" in section
+    assert "### BC on the clusters of oracle, 40 steps" in section
+    assert section.count("| **average** |") == 2
+    with pytest.raises(MbbenchError, match="different budgets \\(20, 40 steps\\)"):
+        board._mean_cell({"toy": short + long}, ["toy"], "multi")
+    (row,) = long
+    summary = curve_summary([p["score"] for p in row.downstream["multi"]["curve"]])
+    assert len(row.downstream["multi"]["curve"]) == 4  # checkpoints at 10, 20, 30, 40
+    cell = " / ".join(f"{summary[k]:.3f}" for k in ("final", "last3", "best"))
+    assert f"| toy | {cell} |" in section
+
+
 def test_the_command_prints_rows_and_refuses_bad_input_with_exit_2(tmp_path, capsys):
     from mbbench.cli import main
 

@@ -36,8 +36,8 @@ from mbbench.atomic import write_text_atomic
 from mbbench.errors import MbbenchError
 from mbbench.evaluation.downstream import PolicyJob, train_policy
 from mbbench.evaluation.policies import PolicyStore, policy_key, rows_sha256
-from mbbench.evaluation.scores import tier_scale
-from mbbench.figures import pyplot, save_figure
+from mbbench.evaluation.scores import curve_summary, tier_scale
+from mbbench.figures import pyplot, save_curve_panels
 from mbbench.offline_rl.algorithms import ALGORITHMS, get_algorithm
 from mbbench.offline_rl.policy import TrainingSpec
 from mbbench.parallel import Crashed, run_parallel
@@ -199,13 +199,6 @@ def plateau(steps: Sequence[int], scores: Sequence[float],
     return int(steps[int(np.flatnonzero(scores >= best_from_here - tolerance)[0])])
 
 
-def final_scores(scores: Sequence[float]) -> dict[str, float]:
-    """A curve's final score, the mean of its last three checkpoints and its best one."""
-    scores = np.asarray(scores, dtype=np.float64)
-    return {"final": float(scores[-1]), "last3": float(scores[-3:].mean()),
-            "best": float(scores.max())}
-
-
 def ladder_table(frame: pd.DataFrame, short: int | None = None) -> pd.DataFrame:
     """One row per (task, algorithm) whose Multi and behaviours are all finished: plateaus,
     Uni* - Multi at ``short`` and at the largest budget, whether its sign holds, Kendall's tau
@@ -232,8 +225,8 @@ def ladder_table(frame: pd.DataFrame, short: int | None = None) -> pd.DataFrame:
             "uni_plateau": plateau(steps, uni), "gap_short": gap_short, "gap_long": gap_long,
             "sign_holds": bool(np.sign(gap_short) == np.sign(gap_long)),
             "tau": float(tau),
-            **{f"multi_{k}": v for k, v in final_scores(multi).items()},
-            **{f"uni_{k}": v for k, v in final_scores(uni).items()},
+            **{f"multi_{k}": v for k, v in curve_summary(multi).items()},
+            **{f"uni_{k}": v for k, v in curve_summary(uni).items()},
         })
     return pd.DataFrame(out)
 
@@ -302,8 +295,4 @@ def _figure(frame: pd.DataFrame, path: Path, task: str) -> None:
         ax.plot([], [], color="0.7", linewidth=0.8, label="each behaviour")
         ax.set_xscale("log")
         ax.set_title(f"{task}: {algorithm}", fontsize=8)
-        ax.set_xlabel("gradient steps", fontsize=7)
-        ax.legend(fontsize=6)
-    axes[0, 0].set_ylabel("normalised score")
-    fig.tight_layout()
-    save_figure(fig, path)
+    save_curve_panels(fig, axes, path)

@@ -22,7 +22,7 @@ from mbbench.errors import MbbenchError
 from mbbench.evaluation.downstream import PolicyJob, spec_for, train_policy
 from mbbench.evaluation.policies import PolicyStore, policy_key, rows_sha256
 from mbbench.evaluation.scores import tier_scale
-from mbbench.figures import pyplot, save_figure
+from mbbench.figures import pyplot, save_curve_panels
 from mbbench.parallel import Crashed, run_parallel
 
 
@@ -111,8 +111,4 @@ def _figure(frame: pd.DataFrame, path: Path, task: str) -> None:
             ax.plot(mean.index, mean.to_numpy(), marker=".", label=what,
                     linestyle="--" if what == "multi" else "-")
         ax.set_title(f"{task}: {algorithm}, {tier}", fontsize=8)
-        ax.set_xlabel("gradient steps", fontsize=7)
-        ax.legend(fontsize=6)
-    axes[0, 0].set_ylabel("normalised score")
-    fig.tight_layout()
-    save_figure(fig, path)
+    save_curve_panels(fig, axes, path)

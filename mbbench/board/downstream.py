@@ -19,6 +19,7 @@ from mbbench.board.markdown import EMPTY, domain_of, domain_rank, domains, mean_
 from mbbench.errors import MbbenchError
 from mbbench.evaluation.downstream import HEADLINES, ORACLE
 from mbbench.evaluation.rows import ResultRow
+from mbbench.evaluation.scores import curve_summary
 from mbbench.figures import pyplot, save_figure
 from mbbench.offline_rl.algorithms import ALGORITHMS
 
@@ -37,13 +38,21 @@ def _label(algorithm: str) -> str:
     return ALGORITHMS[algorithm].label if algorithm in ALGORITHMS else algorithm
 
 
-def _group(rows: Sequence[ResultRow]) -> dict[tuple[str, str], dict[str, list[ResultRow]]]:
-    """{(algorithm, method): {task label: its ok rows}}."""
-    groups: dict[tuple[str, str], dict[str, list[ResultRow]]] = defaultdict(
+def budget_of(row: ResultRow) -> int:
+    """The gradient steps every policy of a downstream row was trained for."""
+    return int(row.training["steps"])
+
+
+def _group(rows: Sequence[ResultRow]
+           ) -> dict[tuple[str, str, int], dict[str, list[ResultRow]]]:
+    """{(algorithm, method, budget): {task label: its ok rows}}: rows of different budgets
+    never share a table, so no cell or average mixes them."""
+    groups: dict[tuple[str, str, int], dict[str, list[ResultRow]]] = defaultdict(
         lambda: defaultdict(list))
     for row in rows:
         if row.ok:
-            groups[(row.training["algorithm"], row.method)][_task_label(row)].append(row)
+            key = (row.training["algorithm"], row.method, budget_of(row))
+            groups[key][_task_label(row)].append(row)
     return groups
 
 
@@ -51,11 +60,11 @@ def _scores(rows: Sequence[ResultRow], headline: str) -> np.ndarray:
     return np.array([r.downstream[headline]["score"] for r in rows], dtype=np.float64)
 
 
-def _order(key: tuple[str, str]) -> tuple:
-    algorithm, method = key
+def _order(key: tuple[str, str, int]) -> tuple:
+    algorithm, method, budget = key
     algorithms = list(ALGORITHMS)
     return (algorithms.index(algorithm) if algorithm in algorithms else len(algorithms),
-            method == ORACLE, method)
+            method == ORACLE, method, budget)
 
 
 def downstream_section(rows: Sequence[ResultRow]) -> list[str]:
@@ -70,12 +79,15 @@ def downstream_section(rows: Sequence[ResultRow]) -> list[str]:
              "learned from the whole dataset. Uni*: the best cluster's policy by online "
              "evaluation (the paper's). Uni-offline: the cluster with the highest mean return "
              "in the data, chosen without online evaluation. Oracle Uni*: the best policy over "
-             "the true behaviours.", ""]
-    for (algorithm, method), tasks in sorted(groups.items(), key=lambda kv: _order(kv[0])):
+             "the true behaviours. Each table holds rows of one training budget; no average "
+             "mixes budgets. Below each table: the final score, the mean of the last three "
+             "checkpoints and the best checkpoint of the Multi, Uni* and Oracle Uni* policies "
+             "(mean over seeds), so a curve that swings at its end shows.", ""]
+    for (algorithm, method, budget), tasks in sorted(groups.items(),
+                                                     key=lambda kv: _order(kv[0])):
         example = next(iter(tasks.values()))[0].training
-        lines += [f"### {_label(algorithm)} on the clusters of "
-                  f"{method}", "",
-                  f"{example['steps']:,} gradient steps ({example['backend']} backend), "
+        lines += [f"### {_label(algorithm)} on the clusters of {method}, {budget:,} steps", "",
+                  f"{budget:,} gradient steps ({example['backend']} backend), "
                   f"{example['eval_episodes']} evaluation episodes per policy.", ""]
         body = []
         names = sorted(tasks, key=lambda t: (domain_rank(domain_of(t)), t))
@@ -94,10 +106,35 @@ def downstream_section(rows: Sequence[ResultRow]) -> list[str]:
             body.append(["*paper, Table 7 average*", f"{multi:.3f}", f"{uni:.3f}", EMPTY, EMPTY,
                          ""])
         lines += table(headers, body) + ["", _verdict(tasks, names), ""]
+        lines += _stability_table(tasks, names) + [""]
     return lines
 
 
+STABLE_HEADLINES = ("multi", "uni_star", "oracle_uni_star")
+
+
+def _stability_table(tasks: dict[str, list[ResultRow]], names: Sequence[str]) -> list[str]:
+    """Per task: final / last-3 mean / best checkpoint of the Multi, Uni* and Oracle Uni*
+    policies, each the mean over seeds."""
+    body = []
+    for task in names:
+        cells = []
+        for headline in STABLE_HEADLINES:
+            summaries = [curve_summary([p["score"] for p in r.downstream[headline]["curve"]])
+                         for r in tasks[task]]
+            cells.append(" / ".join(f"{np.mean([s[k] for s in summaries]):.3f}"
+                                    for k in ("final", "last3", "best")))
+        body.append([task, *cells])
+    return table(["task", *(f"{HEADLINE_NAMES[h]}: final / last-3 / best"
+                            for h in STABLE_HEADLINES)], body)
+
+
 def _mean_cell(tasks: dict[str, list[ResultRow]], names: Sequence[str], headline: str) -> str:
+    """The average over tasks of each task's mean score; refused for rows of mixed budgets."""
+    budgets = sorted({budget_of(r) for t in names for r in tasks[t]})
+    if len(budgets) > 1:
+        raise MbbenchError("an average over downstream rows of different budgets ("
+                           + ", ".join(f"{b:,}" for b in budgets) + " steps) is not a score")
     means = [_scores(tasks[t], headline).mean() for t in names]
     return f"{np.mean(means):.3f}"
 
@@ -112,23 +149,25 @@ def _verdict(tasks: dict[str, list[ResultRow]], names: Sequence[str]) -> str:
 
 def render_curves(rows: Sequence[ResultRow], path: str | Path) -> Path:
     """Score against gradient steps of Multi, Uni* and Oracle Uni* (mean over seeds), one
-    panel per (algorithm, task), for the first clustering method of each algorithm."""
+    panel per (algorithm, task), for the first clustering method (and budget) of each
+    algorithm."""
     plt = pyplot()
     groups = _group(rows)
-    chosen = {}
-    for algorithm, method in sorted(groups, key=_order):
-        chosen.setdefault(algorithm, method)
+    chosen: dict[str, tuple[str, str, int]] = {}
+    for key in sorted(groups, key=_order):
+        chosen.setdefault(key[0], key)
     if not chosen:
         raise MbbenchError("no successful downstream rows to plot")
-    tasks = sorted({t for a, m in chosen.items() for t in groups[(a, m)]})
+    tasks = sorted({t for key in chosen.values() for t in groups[key]})
     fig, axes = plt.subplots(len(chosen), len(tasks), squeeze=False,
                              figsize=(2.8 * len(tasks) + 0.5, 2.4 * len(chosen) + 0.6))
-    for i, (algorithm, method) in enumerate(chosen.items()):
+    for i, (algorithm, key) in enumerate(chosen.items()):
+        method = key[1]
         for j, task in enumerate(tasks):
             ax = axes[i, j]
             for headline in ("multi", "uni_star", "oracle_uni_star"):
                 curves = [r.downstream[headline]["curve"]
-                          for r in groups[(algorithm, method)].get(task, [])]
+                          for r in groups[key].get(task, [])]
                 if not curves:
                     continue
                 steps = [p["step"] for p in curves[0]]

@@ -11,6 +11,7 @@ beside it where D4RL has references.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,6 +51,16 @@ def tier_scale(data: Trajectories) -> TierScale:
         raise MbbenchError(f"{meta.get('id', 'dataset')}: tier scale is empty "
                            f"(floor {floor:g}, best {best:g})")
     return TierScale(floor, best, source)
+
+
+def curve_summary(scores: Sequence[float]) -> dict[str, float]:
+    """A learning curve's final score, the mean of its last three checkpoints and its best one
+    (CORL reports final and best side by side; the last-3 mean damps a curve that swings)."""
+    scores = np.asarray(scores, dtype=np.float64)
+    if scores.size == 0:
+        raise MbbenchError("an empty learning curve has no scores")
+    return {"final": float(scores[-1]), "last3": float(scores[-3:].mean()),
+            "best": float(scores.max())}
 
 
 def d4rl_score(task_name: str, returns: np.ndarray | float) -> np.ndarray | float | None:
