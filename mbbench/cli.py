@@ -311,15 +311,48 @@ def _cmd_verify(args: argparse.Namespace) -> None:
             detail = f"local {r['actual']}"
         else:
             detail = f"local {r['actual'][:12] or '-'}"
-        print(f"  {r['id']:<{width}}  {r['status']:<10}  manifest {r['expected'][:12]}  {detail}")
-    bad = [r for r in rows if r["status"] in ("mismatch", "unreadable")]
+        print(f"  {r['id']:<{width}}  {r['status']:<14}  manifest {r['expected'][:12]}  {detail}")
+        if r.get("detail"):
+            print(f"  {'':<{width}}  {r['detail']}")
+    bad = [r for r in rows if r["status"] in ("mismatch", "not-equivalent", "unreadable")]
     missing = [r for r in rows if r["status"] == "missing"]
-    ok = [r for r in rows if r["status"] == "ok"]
-    print(f"{len(ok)} ok, {len(bad)} bad, {len(missing)} missing, "
-          f"{len(rows) - len(ok) - len(bad) - len(missing)} not checked (superseded or rebuilds)")
+    same = [r for r in rows if r["status"] in ("ok", "equivalent")]
+    print(f"{sum(r['status'] == 'ok' for r in rows)} ok, "
+          f"{sum(r['status'] == 'equivalent' for r in rows)} equivalent (other bytes), "
+          f"{len(bad)} bad, {len(missing)} missing, "
+          f"{len(rows) - len(same) - len(bad) - len(missing)} not checked (superseded or "
+          "rebuilds)")
     if bad or (missing and args.ids):
         raise MbbenchError(f"{len(bad)} dataset(s) differ from the manifest, "
                            f"{len(missing)} missing")
+
+
+def _cmd_fingerprint(args: argparse.Namespace) -> None:
+    from mbbench.generate import fingerprint, manifest
+
+    path = args.manifest or ("zoo/datasets.json" if args.record else None)
+    if args.measure_tolerance:
+        datasets = [catalog.canonical_id(i) for i in args.ids]
+        loaded = [catalog.load_dataset(i) for i in datasets]
+        tasks = {str(d.metadata.get("task")) for d in loaded}
+        if len(tasks) != 1:
+            raise MbbenchError(f"--measure-tolerance takes datasets of one task, got {tasks}")
+        measured = [fingerprint.measure_tolerance(d, splits=args.splits) for d in loaded]
+        for dataset, m in zip(datasets, measured, strict=True):
+            print(f"{dataset}: largest split-half z {m['max_z']:.2f} over {m['splits']} splits "
+                  f"(median {m['median_max_z']:.2f})")
+        tolerance = fingerprint.record_tolerance(tasks.pop(), datasets, measured)
+        print(f"tolerance {tolerance:.3f} standard errors, written to "
+              f"{fingerprint.TOLERANCES_FILE}")
+        return
+    for dataset_id in args.ids:
+        if args.record:
+            fp = manifest.record_fingerprint(dataset_id, path)
+            print(f"{dataset_id}: fingerprint recorded in {path} "
+                  f"({len(fp['labels'])} behaviours)")
+        else:
+            fp = fingerprint.fingerprint(catalog.load_dataset(dataset_id))
+            print(json.dumps(fp, indent=1))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -470,6 +503,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("ids", nargs="*", help="dataset ids (default: every one in the manifest)")
     p.add_argument("--manifest", help="manifest file (default <datasets root>/datasets.json; "
                                       "the committed standard one is zoo/datasets.json)")
+
+    p = add("fingerprint", _cmd_fingerprint, "a dataset's fingerprint (per-behaviour returns, "
+            "lengths, state and action moments), recorded in the manifest or measured for "
+            "its tolerance")
+    p.add_argument("ids", nargs="+", help="dataset ids")
+    p.add_argument("--record", action="store_true",
+                   help="write it into the manifest entry (the local bytes must be the entry's)")
+    p.add_argument("--manifest", help="manifest to record in (default zoo/datasets.json)")
+    p.add_argument("--measure-tolerance", action="store_true",
+                   help="measure the task's tolerance from random halves of each behaviour's "
+                        "episodes (datasets of one task) and write it to "
+                        "zoo/fingerprint-tolerances.json")
+    p.add_argument("--splits", type=int, default=50, help="random splits per dataset")
 
     p = add("demo", _cmd_demo, "regenerate a reduced Hopper from the zoo, run every method on "
                                "it, print the board beside the paper's numbers")

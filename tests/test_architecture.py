@@ -22,3 +22,11 @@ def test_import_mbbench_stays_light():
     code = "import mbbench; print(mbbench.evaluate.__module__, mbbench.load_dataset.__module__)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["mbbench.evaluation.evaluate", "mbbench.catalog"]
+
+
+def test_generation_imports_the_old_gym_without_its_notice():
+    """stable-baselines3 imports the old gym (d3rlpy needs it installed), whose import prints
+    a four-line notice; mbbench.generate imports it first, muted."""
+    out = subprocess.run([sys.executable, "-c", "import mbbench.generate.train, gym"],
+                         capture_output=True, text=True, check=True)
+    assert "unmaintained" not in out.stderr, out.stderr

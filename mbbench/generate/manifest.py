@@ -31,6 +31,7 @@ from typing import Any
 from mbbench import storage
 from mbbench.atomic import read_json, write_json_atomic
 from mbbench.errors import MbbenchError
+from mbbench.generate import fingerprint as fingerprints
 
 FORMAT = "mbbench-datasets-v1"
 FILENAME = "datasets.json"
@@ -132,13 +133,49 @@ def _not_checked_unless_named(entry: dict[str, Any]) -> tuple[str, str] | None:
     return None
 
 
+def record_fingerprint(dataset_id: str, path: str | Path | None = None) -> dict[str, Any]:
+    """Compute the fingerprint of the local ``dataset_id`` and write it into its manifest
+    entry: only from the very bytes the entry names (a fingerprint of other bytes would
+    describe another build)."""
+    entries = read_manifest(path)
+    if dataset_id not in entries:
+        raise MbbenchError(f"{dataset_id}: not in the manifest {path or default_path()}")
+    data = storage.load_dataset(dataset_id)
+    if data.sha256() != entries[dataset_id]["sha256"]:
+        raise MbbenchError(f"{dataset_id}: the local bytes ({data.sha256()[:12]}) are not the "
+                           f"published ones ({entries[dataset_id]['sha256'][:12]}); a "
+                           "fingerprint must come from the published bytes")
+    fp = fingerprints.fingerprint(data)
+    update_manifest({dataset_id: {**entries[dataset_id], "fingerprint": fp}}, path)
+    return fp
+
+
+def equivalence(data: Any, entry: dict[str, Any], dataset_id: str) -> tuple[str, str]:
+    """(status, detail) of a local build whose bytes differ from ``entry``'s: ``equivalent``
+    or ``not-equivalent`` by the fingerprints, naming each statistic outside the task's
+    measured tolerance; ``mismatch`` where the entry has no fingerprint to compare with."""
+    if "fingerprint" not in entry:
+        return "mismatch", (f"no fingerprint recorded for {dataset_id} (a manifest from before "
+                            "fingerprints): `mbbench fingerprint ID --record` where its bytes "
+                            "verify")
+    tolerance = fingerprints.tolerance_for(str(entry.get("task")))
+    findings = fingerprints.compare(entry["fingerprint"], fingerprints.fingerprint(data),
+                                    tolerance)
+    if not findings:
+        return "equivalent", f"every statistic within {tolerance:g} standard errors"
+    shown = "; ".join(str(f) for f in findings[:5])
+    more = f" (+{len(findings) - 5} more)" if len(findings) > 5 else ""
+    return "not-equivalent", f"{len(findings)} outside {tolerance:g} SE: {shown}{more}"
+
+
 def verify(path: str | Path | None = None, ids: list[str] | None = None) -> list[dict[str, str]]:
     """Recompute each listed local dataset's sha256 and compare it with the manifest.
 
     Returns one row per dataset with ``status`` ``ok``, ``missing`` (not generated here),
-    ``mismatch`` (generated, different bytes), ``unreadable``, ``superseded`` (an old version)
-    or ``rebuild`` (another machine's build), the last two not checked unless named, plus the
-    two hashes.
+    ``equivalent`` / ``not-equivalent`` (other bytes, judged by the fingerprints, see
+    :func:`equivalence`), ``mismatch`` (other bytes and no fingerprint to judge them by),
+    ``unreadable``, ``superseded`` (an old version) or ``rebuild`` (another machine's build),
+    the last two not checked unless named, plus the two hashes and a ``detail``.
     """
     entries = read_manifest(path)
     if not entries:
@@ -160,11 +197,14 @@ def verify(path: str | Path | None = None, ids: list[str] | None = None) -> list
                          "actual": ""})
             continue
         try:
-            actual = storage.load_dataset(dataset_id).sha256()
+            data = storage.load_dataset(dataset_id)
         except MbbenchError as exc:  # a corrupt file is a finding, not a crash
             rows.append({"id": dataset_id, "status": "unreadable", "expected": expected,
                          "actual": str(exc)})
             continue
-        rows.append({"id": dataset_id, "status": "ok" if actual == expected else "mismatch",
-                     "expected": expected, "actual": actual})
+        actual = data.sha256()
+        status, detail = (("ok", "") if actual == expected
+                          else equivalence(data, entries[dataset_id], dataset_id))
+        rows.append({"id": dataset_id, "status": status, "expected": expected,
+                     "actual": actual, "detail": detail})
     return rows

@@ -18,10 +18,12 @@ import numpy as np
 
 from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
+from mbbench.legacy_gym import import_quietly
 from mbbench.offline_rl.algorithms import get_algorithm
 
 
 def _d3rlpy():
+    import_quietly()  # d3rlpy imports the old gym
     try:
         import d3rlpy
         import structlog

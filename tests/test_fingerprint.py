@@ -1,0 +1,126 @@
+"""Fingerprints: two builds of one recipe are equivalent, other policies or noise are not."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mbbench.data import Trajectories
+from mbbench.errors import MbbenchError
+from mbbench.generate import fingerprint as fp
+from mbbench.generate import manifest
+
+#: per label: (action bias, action noise)
+BEHAVIOURS = {0: (0.6, 0.2), 1: (0.2, 0.2), 2: (-0.2, 0.3), 3: (-0.6, 0.3)}
+
+
+def build(seed: int, behaviours=BEHAVIOURS, episodes: int = 60) -> Trajectories:
+    """One collection of a fixed recipe: ``seed`` decides only the rollouts."""
+    rng = np.random.default_rng(seed)
+    parts = {k: [] for k in ("obs", "act", "rew", "len", "label")}
+    for label, (bias, noise) in behaviours.items():
+        for _ in range(episodes):
+            length = int(rng.integers(30, 61))
+            obs = rng.standard_normal((length, 3))
+            act = np.clip(bias + 0.5 * obs[:, :2] + noise * rng.standard_normal((length, 2)),
+                          -1, 1)
+            parts["obs"].append(obs)
+            parts["act"].append(act)
+            parts["rew"].append(-np.abs(act).sum(axis=1))
+            parts["len"].append(length)
+            parts["label"].append(label)
+    n = sum(parts["len"])
+    starts = np.concatenate([[0], np.cumsum(parts["len"])])
+    truncations = np.zeros(n, dtype=bool)
+    truncations[starts[1:] - 1] = True
+    obs = np.concatenate(parts["obs"])
+    following = np.roll(obs, -1, axis=0)  # Minari keeps one observation sequence per episode
+    return Trajectories.from_arrays(obs, np.concatenate(parts["act"]), np.concatenate(parts["rew"]),
+                                    following, np.zeros(n, dtype=bool), truncations, starts,
+                                    labels=np.array(parts["label"]),
+                                    metadata={"collected_tiers": {"ordered": True,
+                                                                  "apart": True}})
+
+
+@pytest.fixture(scope="module")
+def published():
+    data = build(seed=1)
+    return data, fp.fingerprint(data), fp.measure_tolerance(data, splits=30)["max_z"]
+
+
+def test_a_same_recipe_rebuild_with_other_bytes_is_equivalent(published):
+    data, fingerprint, tolerance = published
+    rebuild = build(seed=2)
+    assert rebuild.sha256() != data.sha256()
+    assert 2.0 < tolerance < 8.0  # a max over about 200 statistics of two random halves
+    assert fp.compare(fingerprint, fp.fingerprint(rebuild), tolerance) == []
+    assert fp.fingerprint(data) == fingerprint  # a function of the bytes alone
+
+
+@pytest.mark.parametrize(("change", "label", "statistic"), [
+    ({2: (0.0, 0.3)}, "2", "action_mean"),  # another policy
+    ({3: (-0.6, 0.45)}, "3", "action_std"),  # another noise level
+])
+def test_another_policy_or_noise_level_is_not_equivalent_and_is_named(published, change, label,
+                                                                      statistic):
+    _, fingerprint, tolerance = published
+    findings = fp.compare(fingerprint, fp.fingerprint(build(3, {**BEHAVIOURS, **change})),
+                          tolerance)
+    assert findings and {f.label for f in findings} == {label}
+    assert any(f.statistic.startswith(statistic) for f in findings), [str(f) for f in findings]
+    assert f"label {label}: {statistic}" in "; ".join(map(str, findings))
+
+
+def test_a_dropped_behaviour_or_other_episode_counts_are_named(published):
+    _, fingerprint, tolerance = published
+    dropped = {k: v for k, v in BEHAVIOURS.items() if k != 1}
+    findings = fp.compare(fingerprint, fp.fingerprint(build(4, dropped)), tolerance)
+    assert [str(f) for f in findings] == ["label 1: behaviour present -> absent"]
+    fewer = fp.compare(fingerprint, fp.fingerprint(build(4, episodes=50)), tolerance)
+    assert {f.statistic for f in fewer} == {"episodes"} and len(fewer) == 4
+
+
+def test_verify_judges_other_bytes_by_the_fingerprint_and_says_when_there_is_none(
+        published, tmp_path, monkeypatch):
+    from mbbench import storage
+
+    data, fingerprint, tolerance = published
+    monkeypatch.setattr(fp, "tolerance_for", lambda task: tolerance)
+    storage.save_dataset(build(seed=2), "user/synthetic/mixed-v0")
+    storage.save_dataset(build(seed=5, episodes=50), "user/synthetic/short-v0")
+    path = tmp_path / "datasets.json"
+    entry = {"sha256": data.sha256(), "task": "synthetic", "episodes": data.n_episodes}
+    manifest.update_manifest({"user/synthetic/mixed-v0": {**entry, "fingerprint": fingerprint},
+                              "user/synthetic/short-v0": {**entry, "fingerprint": fingerprint}},
+                             path)
+    rows = {r["id"]: r for r in manifest.verify(path)}
+    assert rows["user/synthetic/mixed-v0"]["status"] == "equivalent"
+    assert rows["user/synthetic/short-v0"]["status"] == "not-equivalent"
+    assert "label 0: episodes 60 -> 50" in rows["user/synthetic/short-v0"]["detail"]
+    old = tmp_path / "old.json"  # a manifest from before fingerprints
+    manifest.update_manifest({"user/synthetic/mixed-v0": entry}, old)
+    (row,) = manifest.verify(old)
+    assert row["status"] == "mismatch" and "no fingerprint recorded" in row["detail"]
+    with pytest.raises(MbbenchError, match="is missing or of another format"):
+        fp.compare({"labels": {}}, fingerprint, tolerance)
+
+
+def test_a_fingerprint_is_recorded_only_from_the_published_bytes(tmp_path):
+    from mbbench import storage
+
+    storage.save_dataset(build(seed=1), "user/synthetic/mixed-v0")
+    path = tmp_path / "datasets.json"
+    manifest.update_manifest({"user/synthetic/mixed-v0": {"sha256": "0" * 64}}, path)
+    with pytest.raises(MbbenchError, match="are not the published ones"):
+        manifest.record_fingerprint("user/synthetic/mixed-v0", path)
+    local = storage.load_dataset("user/synthetic/mixed-v0")
+    manifest.update_manifest({"user/synthetic/mixed-v0": {"sha256": local.sha256()}}, path)
+    recorded = manifest.record_fingerprint("user/synthetic/mixed-v0", path)
+    assert manifest.read_manifest(path)["user/synthetic/mixed-v0"]["fingerprint"] == recorded
+
+
+def test_a_task_without_a_measured_tolerance_is_a_clear_error(tmp_path):
+    with pytest.raises(MbbenchError, match="no measured fingerprint tolerance for task 'moon'"):
+        fp.tolerance_for("moon", tmp_path / "none.json")
+    fp.record_tolerance("moon", ["a"], [{"max_z": 4.2}, {"max_z": 3.1}], tmp_path / "t.json")
+    assert fp.tolerance_for("moon", tmp_path / "t.json") == 4.2
