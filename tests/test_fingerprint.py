@@ -124,3 +124,39 @@ def test_a_task_without_a_measured_tolerance_is_a_clear_error(tmp_path):
         fp.tolerance_for("moon", tmp_path / "none.json")
     fp.record_tolerance("moon", ["a"], [{"max_z": 4.2}, {"max_z": 3.1}], tmp_path / "t.json")
     assert fp.tolerance_for("moon", tmp_path / "t.json") == 4.2
+
+
+def test_an_equivalent_build_answers_to_the_published_id_and_the_board_counts_its_rows(
+        published, tmp_path, monkeypatch):
+    """Other bytes, equivalent by the fingerprints: stored under the published id, listed by
+    --record-rebuild as an equivalent build, and rows on it are current on the board; a build
+    that is not equivalent gets a version of its own."""
+    from mbbench.board.page import split_stale
+    from mbbench.evaluation.rows import ResultRow
+    from mbbench.generate import pipeline
+    from mbbench.generate.mix import store_versioned
+
+    data, fingerprint, tolerance = published
+    monkeypatch.setattr(fp, "read_tolerances",
+                        lambda path=None: {"synthetic": {"tolerance": tolerance}})
+    zoo = tmp_path / "zoo.json"
+    where = {"task": "synthetic", "preset": "standard", "variant": "mixed"}
+    manifest.update_manifest({"user/synthetic/standard-mixed-v3": {
+        "sha256": data.sha256(), **where, "fingerprint": fingerprint}}, zoo)
+    known = [manifest.read_manifest(), manifest.read_manifest(zoo)]
+    target, sha = store_versioned(build(seed=2), "user/synthetic/standard-mixed", known, "",
+                                  {**where, "built_on": {"torch_cpu_capability": "AVX2"}})
+    assert target == "user/synthetic/standard-mixed-v3" and sha != data.sha256()
+    assert manifest.read_manifest()[target]["equivalent_to"] == data.sha256()
+    assert "equivalent to them" in pipeline.unpublished({target: sha}, zoo)[0]
+    assert pipeline.record_rebuilds({target: sha}, zoo) == {target: target}
+    entry = manifest.read_manifest(zoo)[target]
+    assert [b["sha256"] for b in entry["equivalent_builds"]] == [sha]
+    rows = [ResultRow(method="m", dataset=target, seed=0, dataset_sha256=s, **where)
+            for s in (data.sha256(), sha, "f" * 64)]
+    current, stale = split_stale(rows, manifest.read_manifest(zoo))
+    assert [r.dataset_sha256 for r in current] == [data.sha256(), sha]
+    assert [r.dataset_sha256 for r in stale] == ["f" * 64]
+    other, _ = store_versioned(build(seed=3, behaviours={**BEHAVIOURS, 2: (0.0, 0.3)}),
+                               "user/synthetic/standard-mixed", known, "", where)
+    assert other == "user/synthetic/standard-mixed-v4"

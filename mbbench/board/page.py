@@ -35,7 +35,7 @@ from mbbench.board.markdown import table
 from mbbench.errors import MbbenchError
 from mbbench.evaluation.results import ResultStore, latest_rows
 from mbbench.evaluation.rows import ResultRow
-from mbbench.generate.manifest import current_entries, read_manifest
+from mbbench.generate.manifest import current_entries, equivalent_shas, read_manifest
 from mbbench.layout import ANALYSES_FOLDER
 from mbbench.methods.registry import available_methods
 
@@ -55,19 +55,21 @@ def split_stale(rows: Sequence[ResultRow], entries: dict[str, dict[str, Any]]
     return fresh, stale
 
 
-def _current_shas(entries: dict[str, dict[str, Any]]) -> dict[tuple, str]:
-    """(task, preset, variant) -> sha256 of each dataset's current version in the manifest."""
-    return {(e.get("task"), e.get("preset"), e.get("variant")): e["sha256"]
+def _current_shas(entries: dict[str, dict[str, Any]]) -> dict[tuple, set[str]]:
+    """(task, preset, variant) -> the sha256 of each dataset's current version in the manifest
+    and of the equivalent builds published with it."""
+    return {(e.get("task"), e.get("preset"), e.get("variant")): equivalent_shas(e)
             for e in current_entries(entries).values()}
 
 
 def stale_reason(row: ResultRow, current: dict[tuple, str]) -> str | None:
-    """Why ``row`` is stale, or None. ``current``: (task, preset, variant) -> current sha256.
+    """Why ``row`` is stale, or None. ``current``: (task, preset, variant) -> the current
+    version's sha256 and its equivalent builds'.
     A clustering row whose hyperparameters are not the names its method has now was made by
     an older version of it (a setting added or removed since): the board cannot say which
     setting of the current method it measured, so the rows must be rerun."""
-    sha = current.get((row.task, row.preset, row.variant))
-    if sha is not None and sha != row.dataset_sha256:
+    shas = current.get((row.task, row.preset, row.variant))
+    if shas is not None and row.dataset_sha256 not in shas:
         return OLDER_DATASET
     cls = available_methods().get(row.method)
     if row.kind == "clustering" and cls is not None:
@@ -111,10 +113,16 @@ def _datasets_table(entries: dict[str, dict[str, Any]]) -> list[str]:
 
 
 def _rebuilds_of(entries: dict[str, dict[str, Any]], dataset_id: str) -> str:
-    """The published rebuilds of a version, each with the torch kernel set that built it."""
-    return ", ".join(
-        f"v{i.rsplit('-v', 1)[1]} ({e.get('built_on', {}).get('torch_cpu_capability', '?')})"
-        for i, e in sorted(entries.items()) if e.get("rebuild_of") == dataset_id) or "—"
+    """The published rebuilds of a version and its equivalent builds, each with the torch
+    kernel set that built it."""
+    def kernels(build: dict[str, Any]) -> str:
+        return (build.get("built_on") or {}).get("torch_cpu_capability", "?")
+
+    rebuilds = [f"v{i.rsplit('-v', 1)[1]} ({kernels(e)})" for i, e in sorted(entries.items())
+                if e.get("rebuild_of") == dataset_id]
+    equivalent = [f"equivalent ({kernels(b)}, {b['sha256'][:8]})"
+                  for b in entries[dataset_id].get("equivalent_builds", [])]
+    return ", ".join(rebuilds + equivalent) or "—"
 
 
 def _stale_table(stale: Sequence[ResultRow], manifest: dict[str, dict[str, Any]]) -> list[str]:

@@ -12,8 +12,15 @@ marks every older version of a name ``superseded_by`` the newest one. Superseded
 in the manifest, so the leaderboard can tell rows measured on an old version (stale) from
 current ones.
 
-Rebuilds. The same zoo and recipe give other bytes on a CPU whose torch kernels differ (the
-rollouts amplify last-bit differences of the policies' forward pass). Such a build can be
+Equivalent builds. The same zoo and recipe give other bytes on a CPU whose torch kernels
+differ (the rollouts amplify last-bit differences of the policies' forward pass). A build whose
+fingerprint (:mod:`.fingerprint`) agrees with the published version's within the task's
+measured tolerance is that version in every way the benchmark measures: it is stored under
+the published id (the user's commands work unchanged), and ``--record-rebuild`` lists its
+sha256 under the version's ``equivalent_builds``, so the board counts rows on it as current
+while every row still names the bytes it ran on.
+
+Rebuilds. A build that is not equivalent, or that cannot be judged (no fingerprint), can be
 published as a *rebuild*: a version of its own (other bytes, another N) whose entry names the
 version it rebuilds (``rebuild_of``) and the machine (``built_on``). A rebuild supersedes
 nothing and is not what the board measures, so rows on it (a sweep on a machine that cannot
@@ -166,6 +173,27 @@ def equivalence(data: Any, entry: dict[str, Any], dataset_id: str) -> tuple[str,
     shown = "; ".join(str(f) for f in findings[:5])
     more = f" (+{len(findings) - 5} more)" if len(findings) > 5 else ""
     return "not-equivalent", f"{len(findings)} outside {tolerance:g} SE: {shown}{more}"
+
+
+def equivalent_version(data: Any, name: str, known: Iterable[dict[str, Any]]) -> str | None:
+    """The published current version of ``name`` that ``data`` (a build with bytes of its own)
+    is equivalent to by their fingerprints, or None: where no known manifest has a current
+    version with a fingerprint, or the task has no measured tolerance, nothing is judged."""
+    for entries in known:
+        current = current_version(entries, name)
+        if current is None or "fingerprint" not in entries[current]:
+            continue
+        task = str(entries[current].get("task"))
+        if task not in fingerprints.read_tolerances():
+            return None
+        status, _ = equivalence(data, entries[current], current)
+        return current if status == "equivalent" else None
+    return None
+
+
+def equivalent_shas(entry: dict[str, Any]) -> set[str]:
+    """The sha256 of a version's own bytes and of every equivalent build published with it."""
+    return {entry["sha256"], *(b["sha256"] for b in entry.get("equivalent_builds", []))}
 
 
 def verify(path: str | Path | None = None, ids: list[str] | None = None) -> list[dict[str, str]]:

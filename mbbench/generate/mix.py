@@ -84,9 +84,18 @@ def collected_tiers(data: Trajectories, selection: dict) -> dict[str, Any]:
 
 def store_versioned(data: Trajectories, name: str, known: Sequence[dict[str, Any]],
                     description: str, entry: dict[str, Any]) -> tuple[str, str]:
-    """Store ``data`` as ``name-vN``, N the version its bytes have in the ``known`` manifests
-    (else the next free one), and record it in the local manifest; returns (id, sha256)."""
-    target = f"{name}-v{manifest.version_for(name, data.sha256(), known)}"
+    """Store ``data`` as ``name-vN``, N the version its bytes have in the ``known`` manifests;
+    bytes of its own go under the published version they are equivalent to (by the
+    fingerprints), else the next free N. Records it in the local manifest (an equivalent build
+    with ``equivalent_to``, the published bytes' sha256); returns (id, sha256)."""
+    sha = data.sha256()
+    target = f"{name}-v{manifest.version_for(name, sha, known)}"
+    if not any(e.get("sha256") == sha for entries in known for e in entries.values()):
+        published = manifest.equivalent_version(data, name, known)
+        if published is not None:
+            target = published
+            published_sha = next(e[published]["sha256"] for e in known if published in e)
+            entry = {**entry, "equivalent_to": published_sha}
     storage.save_dataset(data, target, overwrite=True, description=description)
     summary = storage.read_summary(target)
     manifest.update_manifest({target: manifest.manifest_entry(target, summary, entry)})

@@ -128,8 +128,10 @@ def generate(gen: Generation, report=print) -> dict[str, dict[str, str]]:
             if gen.record_rebuild:
                 for dataset, original in record_rebuilds(
                         outputs[task], gen.from_zoo / manifest.FILENAME).items():
-                    report(f"{dataset}: recorded in {gen.from_zoo / manifest.FILENAME} as this "
-                           f"machine's rebuild of {original}")
+                    what = ("an equivalent build of it" if original == dataset
+                            else f"this machine's rebuild of {original}")
+                    report(f"{dataset}: recorded in {gen.from_zoo / manifest.FILENAME} as "
+                           f"{what}")
             elif gen.from_zoo is not None:
                 for line in unpublished(outputs[task], gen.from_zoo / manifest.FILENAME):
                     report(line)
@@ -151,11 +153,17 @@ def unpublished(outputs: dict[str, str], zoo_manifest: Path) -> list[str]:
     picks for the CPU (see :func:`~mbbench.provenance.machine`)."""
     entries = manifest.read_manifest(zoo_manifest)
     published = {entry["sha256"] for entry in entries.values()}
+    local = manifest.read_manifest()
     stack = ", ".join(f"{name} {v}" for name, v in package_versions(GENERATOR_PACKAGES).items())
     here = machine()["torch_cpu_capability"]
     warnings = []
     for dataset, sha in outputs.items():
         if sha in published:
+            continue
+        if "equivalent_to" in local.get(dataset, {}):
+            warnings.append(f"{dataset}: other bytes than the published ones, equivalent to them "
+                            "by their fingerprints, so stored under the published id (rows "
+                            "record these bytes' sha256); --record-rebuild lists them with it")
             continue
         name = manifest.split_version(dataset)[0]
         built = sorted({e.get("built_on", {}).get("torch_cpu_capability", "unrecorded")
@@ -170,9 +178,11 @@ def unpublished(outputs: dict[str, str], zoo_manifest: Path) -> list[str]:
 
 
 def record_rebuilds(outputs: dict[str, str], zoo_manifest: Path) -> dict[str, str]:
-    """Publish the datasets of ``outputs`` whose bytes match no version in ``zoo_manifest`` as
-    rebuilds of their current versions, with the machine and simulator stack that built them;
-    return {rebuild id: the id it rebuilds}. Their entries come from the local manifest."""
+    """Publish the datasets of ``outputs`` whose bytes match no version in ``zoo_manifest``: an
+    equivalent build in its version's ``equivalent_builds`` (sha256, machine, stack), any other
+    as a rebuild of its current version with the machine and simulator stack that built it;
+    return {id: the id it rebuilds, or itself for an equivalent build}. Their entries come from
+    the local manifest."""
     entries = manifest.read_manifest(zoo_manifest)
     published = {entry["sha256"] for entry in entries.values()}
     local = manifest.read_manifest()
@@ -180,6 +190,13 @@ def record_rebuilds(outputs: dict[str, str], zoo_manifest: Path) -> dict[str, st
     rebuilds, originals = {}, {}
     for dataset, sha in outputs.items():
         if sha in published:
+            continue
+        if "equivalent_to" in local[dataset]:
+            builds = [b for b in entries[dataset].get("equivalent_builds", [])
+                      if b["sha256"] != sha]
+            build = {"sha256": sha, "built_on": local[dataset].get("built_on"), "stack": stack}
+            rebuilds[dataset] = {**entries[dataset], "equivalent_builds": [*builds, build]}
+            originals[dataset] = dataset
             continue
         original = manifest.current_version(entries, manifest.split_version(dataset)[0])
         if original is None:
