@@ -126,7 +126,8 @@ def test_a_rebuild_is_published_beside_the_version_it_rebuilds(tmp_path, dataset
     main(["verify", "--manifest", str(zoo_manifest)])
     printed = capsys.readouterr().out
     assert f"rebuild         manifest zzz  not checked: of {pen}-v1" in printed
-    assert "0 ok, 0 bad, 1 missing, 2 not checked (superseded or rebuilds)" in printed
+    assert ("0 ok, 0 equivalent (other bytes), 0 bad, 1 missing, 2 not checked (superseded or "
+            "rebuilds)") in printed
     assert record_rebuilds({f"{pen}-v2": "zzz"}, zoo_manifest) == {}  # recorded once
     manifest.update_manifest({f"{pen}-v3": entry("new")}, zoo_manifest)
     entries = manifest.read_manifest(zoo_manifest)
