@@ -159,8 +159,9 @@ def test_sweep_points_are_datasets_derived_from_the_episodes(toy):
         catalog.load_dataset("toy@colour=3")
 
 
-def test_a_sweep_writes_one_row_per_point_and_resumes(tmp_path):
+def test_a_sweep_writes_one_row_per_point_and_resumes(tmp_path, monkeypatch):
     from mbbench.analyze.robustness import robustness
+    from mbbench.evaluation.clustering import dataset_sha256 as sha_of
     from mbbench.evaluation.results import ResultStore
 
     results = tmp_path / "rows.jsonl"
@@ -171,10 +172,17 @@ def test_a_sweep_writes_one_row_per_point_and_resumes(tmp_path):
     assert len(rows) == 6 + 6 - 3 and {r.dataset.split("@")[1] for r in rows} >= {
         "imbalance=50", "size=5"}
     assert len(table) == 12 and (table["seeds"] == 1).all()
+    from mbbench.analyze import robustness as module
+    from mbbench.evaluation import clustering
+
+    hashed = []
+    for where in (module, clustering):
+        monkeypatch.setattr(where, "dataset_sha256", lambda d: hashed.append(d) or sha_of(d))
     again = robustness("toy", ["kmeans-taat"], [0], ["imbalance", "size"], results, tmp_path,
                        progress=False)
     assert len(ResultStore(results).read()) == 9  # every point served from the store
     assert again["ari_mean"].tolist() == table["ari_mean"].tolist()
+    assert hashed == ["mbbench/toy/default-mixed-v0"]  # its base only: the points are kept
     assert (tmp_path / "robustness-mbbench_toy_default-mixed-v0-imbalance.png").exists()
 
 

@@ -63,11 +63,15 @@ def test_the_memory_limit_stops_a_runaway_job_before_the_os_does(tmp_path):
     by_method = {r.method: r for r in rows}
     assert "passed --max-memory 1 GB" in by_method["eats-memory"].error
     assert by_method["kmeans-taat"].ok
-    # a rerun under the same or a lower limit would be stopped again: nothing is rerun
-    for limit in (1.0, 0.5):
+    # a rerun under the same, a lower or no limit would be stopped again: nothing is rerun
+    for limit in (1.0, 0.5, None):
         again = run_clustering([EatsMemory, "kmeans-taat"], ["toy"], [0], results=results,
                               workers=1, max_memory_gb=limit, progress=False)
         assert all(r.cached for r in again) and len(ResultStore(results).read()) == 2
+    # --force reruns it (under a limit, so that it is stopped again, not the test)
+    forced = run_clustering([EatsMemory], ["toy"], [0], results=results, workers=1,
+                            max_memory_gb=1.0, force=True, progress=False)
+    assert not forced[0].cached and len(ResultStore(results).read()) == 3
 
 
 def test_only_a_higher_memory_limit_retries_a_job_it_stopped():
@@ -83,7 +87,8 @@ def test_only_a_higher_memory_limit_retries_a_job_it_stopped():
     assert memory_stop_limit("worker killed by signal 9 (SIGKILL)") is None
     row = ResultRow(method="m", dataset="d", seed=0, status="failed", error=reason)
     assert _stopped_again(row, 2.5) and _stopped_again(row, 1.0)
-    assert not _stopped_again(row, 6.0) and not _stopped_again(row, None)
+    assert _stopped_again(row, None)  # no limit: the OS would stop it, so it is kept too
+    assert not _stopped_again(row, 6.0)  # a higher limit retries it
 
 
 def _square_or_die(x):

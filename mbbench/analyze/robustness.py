@@ -12,6 +12,8 @@ jobs, where wall time measures the machine's load as much as the method.
 
 from __future__ import annotations
 
+import hashlib
+import inspect
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -19,10 +21,26 @@ import numpy as np
 import pandas as pd
 
 from mbbench import catalog
-from mbbench.atomic import write_text_atomic
+from mbbench.atomic import read_json, write_json_atomic, write_text_atomic
 from mbbench.evaluation.clustering import dataset_sha256, run_clustering
 from mbbench.figures import pyplot, save_figure
+from mbbench.generate import derive
 from mbbench.generate.derive import SWEEPS, check_sweep, parse_point, point_id
+
+
+def point_shas(base: str, points: Sequence[str], cache: Path) -> dict[str, str]:
+    """The sha256 of every sweep point. A point's bytes follow from its base dataset's bytes,
+    the derivation code and its id, so each is hashed once and kept in ``cache`` under all
+    three: a resumed sweep does not derive and hash its 27 points again (minutes on Pen's 600k
+    transitions), and a changed derivation hashes them anew."""
+    code = hashlib.sha256(inspect.getsource(derive).encode()).hexdigest()[:16]
+    prefix = f"{dataset_sha256(base)}:{code}"
+    known = read_json(cache) if cache.is_file() else {}
+    shas = {p: known.get(f"{prefix}:{p}") or dataset_sha256(p) for p in points}
+    updated = {**known, **{f"{prefix}:{p}": sha for p, sha in shas.items()}}
+    if updated != known:
+        write_json_atomic(cache, updated)
+    return shas
 
 
 def robustness(dataset: str, methods: Sequence[str], seeds: Sequence[int],
@@ -40,10 +58,11 @@ def robustness(dataset: str, methods: Sequence[str], seeds: Sequence[int],
     points = [point_id(base, sweep, value) for sweep in sweeps for value in SWEEPS[sweep]]
     # points whose data coincide (size=100 on a dataset of 40 episodes per behaviour is all
     # of it) are one measurement: run each distinct dataset once, report it at every point
-    shas = {p: dataset_sha256(p) for p in points}
+    shas = point_shas(base, points, Path(f"{results}.points.json"))
     distinct = list({sha: p for p, sha in reversed(shas.items())}.values())
     rows = run_clustering(methods, distinct, seeds, results=results, workers=workers,
-                         progress=progress, max_memory_gb=max_memory_gb)
+                         progress=progress, max_memory_gb=max_memory_gb,
+                         shas={p: shas[p] for p in distinct})
     # keyed by the point run for each distinct dataset: a row that failed before reading its
     # data (a worker over the memory limit) has no dataset hash
     stands_for = {shas[p]: p for p in distinct}

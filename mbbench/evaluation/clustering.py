@@ -61,12 +61,16 @@ def run_clustering(
     force: bool = False,
     progress: bool = True,
     max_memory_gb: float | None = None,
+    shas: dict[str, str] | None = None,
 ) -> list[ResultRow]:
     """Evaluate every (method, dataset, seed); return the rows of this run, cached ones too.
+    ``shas``: the datasets' sha256 where the caller knows them (a sweep's derived points),
+    so they are not hashed again.
 
     Rows already in ``results`` with status ok are not recomputed unless ``force``, nor are
-    rows of jobs the memory watchdog stopped at a limit no higher than ``max_memory_gb`` (they
-    would pass it again: a resumed sweep does not rerun DBSCAN's 6 GB graphs); every new
+    rows of jobs the memory watchdog stopped, unless ``max_memory_gb`` is higher than the
+    limit they passed (they would pass it again: a resumed sweep does not rerun DBSCAN's 6 GB
+    graphs, and without a limit the OS would stop them instead); every new
     row is appended to ``results`` as soon as it arrives, after its labels are written to the
     store's ``.labels`` folder (None: keep rows in memory only). A job whose worker process
     dies (``workers > 1`` or ``max_memory_gb``) becomes a failed row naming why.
@@ -74,7 +78,7 @@ def run_clustering(
     classes = [get_method(m) if isinstance(m, str) else m for m in methods]
     params = params or {}
     ids = [catalog.canonical_id(d) for d in datasets]
-    shas = {d: dataset_sha256(d) for d in ids}
+    shas = {d: (shas or {}).get(d) or dataset_sha256(d) for d in ids}
     store = ResultStore(results) if results is not None else None
     label_store = LabelStore(results) if results is not None else None
     done = {} if store is None or force else {r.identity(): r for r in store.read()
@@ -116,9 +120,11 @@ def run_clustering(
 
 def _stopped_again(row: ResultRow, max_memory_gb: float | None) -> bool:
     """Would this failed row's job pass the memory limit again? Memory use is a property of
-    the method and the data, so a job stopped at a limit at least this high would be too."""
+    the method and the data, so a job stopped at a limit at least this high would be too, and
+    one run with no limit at all would be stopped by the OS: only a higher limit retries it
+    (or ``force``)."""
     limit = memory_stop_limit(row.error)
-    return limit is not None and max_memory_gb is not None and max_memory_gb <= limit
+    return limit is not None and (max_memory_gb is None or max_memory_gb <= limit)
 
 
 def planned_row(method: ClusteringMethod, dataset: str, sha256: str, seed: int) -> ResultRow:
