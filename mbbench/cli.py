@@ -201,6 +201,17 @@ def _cmd_analyze(args: argparse.Namespace) -> None:
                 print(f"{method}: time ~ transitions^{b:.2f}")
         print(f"rows: {results}; tables and figures: {args.out}")
         return
+    if args.which == "rebuild":
+        from mbbench.analyze.rebuild_check import rebuild_check
+
+        if not args.results:
+            raise MbbenchError("analyze rebuild needs --results FILE: the store of the rows on "
+                               "the rebuild")
+        table = rebuild_check(datasets, _results_files(args.board_results), args.results[0],
+                              args.out, args.seeds, args.workers, args.max_memory,
+                              command="mbbench " + " ".join(sys.argv[1:]))
+        print(table.round(3).to_string(index=False))
+        return
     if args.which == "budget":
         from mbbench.analyze.budget import budget_ladder, ladder_table, parse_steps
 
@@ -424,7 +435,8 @@ def build_parser() -> argparse.ArgumentParser:
             "the paper's analyses as figures and CSVs: 'paper' (Table 2, Observation 1, WLLN, "
             "MCS success, t-SNE), 'robustness' (ARI and K as the data gets harder) or "
             "'uni-vs-multi' (appendix A's learning curves)")
-    p.add_argument("which", choices=["paper", "robustness", "uni-vs-multi", "budget"],
+    p.add_argument("which", choices=["paper", "robustness", "uni-vs-multi", "budget",
+                                         "rebuild"],
                    help="which analyses")
     p.add_argument("--dataset", required=True, help="dataset id(s), comma-separated, or 'all'")
     p.add_argument("--out", default=f"{BOARD_FOLDER}/{ANALYSES_FOLDER}",
@@ -451,6 +463,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "comma-separated")
     p.add_argument("--steps", default=None, metavar="ALGO=N,...",
                    help="budget: largest budget per algorithm (default bc=200000, others 50000)")
+    p.add_argument("--board-results", nargs="*",
+                   help="rebuild: the board's results files (default leaderboard/results/*)")
     p.add_argument("--no-train", action="store_true",
                    help="budget: only write the outputs of the policies finished so far")
     p.add_argument("--episodes", type=int, default=20,
@@ -521,6 +535,8 @@ def build_parser() -> argparse.ArgumentParser:
                                "it, print the board beside the paper's numbers")
     p.add_argument("--toy", action="store_true",
                    help="the toy-only demo instead (3 built-in toy datasets, 2 seeds)")
+    p.add_argument("--board-results", nargs="*",
+                   help="rebuild: the board's results files (default leaderboard/results/*)")
     p.add_argument("--no-train", action="store_true",
                    help="budget: only write the outputs of the policies finished so far")
     p.add_argument("--episodes", type=int, default=20, help="episodes per behaviour policy")

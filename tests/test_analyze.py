@@ -220,3 +220,38 @@ def test_scaling_exponent_is_fitted_on_cpu_time_not_wall_time():
     table = pd.DataFrame({"sweep": "transitions", "method": "m", "transitions": n,
                           "cpu_s": 1e-4 * n, "time_s": [600.0, 3.0, 10.0, 30.0]})  # a pause
     assert scaling_exponents(table)["m"] == pytest.approx(1.0)
+
+
+def test_the_rebuild_check_sets_the_board_beside_a_rebuild_and_records_the_outcome(tmp_path):
+    from mbbench import storage
+    from mbbench.analyze.rebuild_check import rebuild_check
+    from mbbench.board.page import _rebuilds_of
+    from mbbench.evaluation.clustering import run_clustering
+    from mbbench.generate import manifest
+
+    published = make_toy_dataset(ToyConfig(seed=0)).with_metadata(task="toy")
+    rebuilt = make_toy_dataset(ToyConfig(seed=1)).with_metadata(task="toy")
+    where = {"task": "toy", "preset": "standard", "variant": "mixed"}
+    storage.save_dataset(published, "mbbench/toy/standard-mixed-v0")
+    storage.save_dataset(rebuilt, "mbbench/toy/standard-mixed-v1")
+    zoo = tmp_path / "datasets.json"
+    manifest.update_manifest({
+        "mbbench/toy/standard-mixed-v0": {"sha256": published.sha256(), **where},
+        "mbbench/toy/standard-mixed-v1": {"sha256": rebuilt.sha256(), **where,
+                                          "rebuild_of": "mbbench/toy/standard-mixed-v0"}}, zoo)
+    board = tmp_path / "board.jsonl"
+    methods = ["kmeans-taat", "kmeans-actions"]
+    run_clustering(methods, ["mbbench/toy/standard-mixed-v0"], [0, 1], results=board,
+                   progress=False)
+    table = rebuild_check(["mbbench/toy/standard-mixed-v1"], [board], tmp_path / "r.jsonl",
+                          tmp_path, seeds=2, manifest_path=zoo, methods=methods)
+    assert sorted(table["method"]) == sorted(methods) and (table["seeds_rebuild"] == 2).all()
+    entries = manifest.read_manifest(zoo)
+    check = entries["mbbench/toy/standard-mixed-v1"]["board_check"]
+    assert check["cells"] == 2 and check["max_abs_delta"] >= check["mean_abs_delta"] >= 0
+    assert "board check: mean" in _rebuilds_of(entries, "mbbench/toy/standard-mixed-v0")
+    page = (tmp_path / "rebuild-check-toy.md").read_text()
+    assert "| kmeans-taat | mixed |" in page and "Same top three" in page
+    with pytest.raises(MbbenchError, match="not a published rebuild"):
+        rebuild_check(["mbbench/toy/standard-mixed-v0"], [board], tmp_path / "r.jsonl",
+                      tmp_path, manifest_path=zoo, methods=methods)

@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 
 from mbbench.analyze import budget
-from mbbench.evaluation.scores import curve_summary
 from mbbench.errors import MbbenchError
+from mbbench.evaluation.scores import curve_summary
 from mbbench.offline_rl.policy import TrainingSpec
 
 

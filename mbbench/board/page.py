@@ -118,8 +118,14 @@ def _rebuilds_of(entries: dict[str, dict[str, Any]], dataset_id: str) -> str:
     def kernels(build: dict[str, Any]) -> str:
         return (build.get("built_on") or {}).get("torch_cpu_capability", "?")
 
-    rebuilds = [f"v{i.rsplit('-v', 1)[1]} ({kernels(e)})" for i, e in sorted(entries.items())
-                if e.get("rebuild_of") == dataset_id]
+    def check(entry: dict[str, Any]) -> str:
+        done = entry.get("board_check")
+        if done is None:
+            return ""
+        return f"; board check: mean \\|ΔARI\\| {done['mean_abs_delta']:.3f}"
+
+    rebuilds = [f"v{i.rsplit('-v', 1)[1]} ({kernels(e)}{check(e)})"
+                for i, e in sorted(entries.items()) if e.get("rebuild_of") == dataset_id]
     equivalent = [f"equivalent ({kernels(b)}, {b['sha256'][:8]})"
                   for b in entries[dataset_id].get("equivalent_builds", [])]
     return ", ".join(rebuilds + equivalent) or "—"
