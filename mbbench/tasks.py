@@ -8,18 +8,21 @@ own.
 Presets:
   * ``smoke``: seconds to minutes, for integration tests; policies are barely trained.
   * ``standard``: the published board; PPO everywhere so that it is computable on a 2-core CPU.
+  * ``fresh``: the fresh-data suite, apart from the board and never tuned on: the standard
+    zoo's policies collected under other rollout seeds, another noise and fewer episodes.
   * ``paper``: the paper's algorithms (appendix I, Table 7) and sizes (3M transitions per
     dataset, i.e. 500k per policy), for big machines or a Ray cluster.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
 from mbbench.errors import MbbenchError
 
-PRESETS = ("smoke", "standard", "paper")
+PRESETS = ("smoke", "standard", "paper", "fresh")
 VARIANTS = ("mixed", "imbalanced", "noisy")
 #: The task domains, in the order the boards list them (and average them, one row each).
 DOMAINS = ("locomotion", "hand", "toy")
@@ -35,6 +38,11 @@ CONFIRM_SEED = 2_000_000
 #: Behaviour ``label`` collects its episodes with seeds COLLECT_SEED + label * SEED_STRIDE + j.
 COLLECT_SEED = 100_000_000
 SEED_STRIDE = 10_000_000
+#: The fresh-data suite collects from FRESH_COLLECT_SEED instead (disjoint from every other).
+FRESH_COLLECT_SEED = 200_000_000
+#: The fresh suite's collection noise (the board's is 0.2, Ant's 0.1) and episodes per policy.
+FRESH_SIGMA = 0.15
+FRESH_EPISODES = 40
 #: Downstream policies are evaluated online on seeds DOWNSTREAM_EVAL_SEED, ... (disjoint).
 DOWNSTREAM_EVAL_SEED = 3_000_000
 #: Root of the variant generators: variant i uses default_rng([MIX_SEED, i]).
@@ -64,6 +72,8 @@ class Recipe:
     vecnormalize: bool = False  # train behind SB3 VecNormalize (observations and rewards)
     collect_envs: int = 8  # vectorised environments for evaluation and collection
     select_episodes: int = 0  # > 0: re-evaluate the selection's contenders on this many episodes
+    collect_seed: int = COLLECT_SEED  # behaviour l's episodes start at collect_seed + l * stride
+    episodes_per_policy: int = 0  # > 0: collect this many episodes, not transitions_per_policy
 
     def algorithm_kwargs(self) -> dict[str, Any]:
         return dict(self.hyperparameters)
@@ -94,6 +104,8 @@ class Task:
     register: str | None = None
 
     def __post_init__(self) -> None:
+        if "standard" in self.recipes and "fresh" not in self.recipes:
+            self.recipes["fresh"] = fresh_recipe(self.recipes["standard"])
         if self.domain not in DOMAINS:
             raise MbbenchError(f"task {self.name!r}: unknown domain {self.domain!r}; known: "
                                f"{', '.join(DOMAINS)} (add a new one to tasks.DOMAINS)")
@@ -110,6 +122,14 @@ class Task:
         if self.ref_random is None or self.ref_expert is None:
             return None
         return (returns - self.ref_random) / (self.ref_expert - self.ref_random)
+
+
+def fresh_recipe(standard: Recipe) -> Recipe:
+    """The fresh-data suite's recipe of a task: its standard policies (the zoo's), collected
+    from other seeds under :data:`FRESH_SIGMA` for :data:`FRESH_EPISODES` episodes each."""
+    return dataclasses.replace(standard, collect_seed=FRESH_COLLECT_SEED,
+                               exploration_sigma=FRESH_SIGMA,
+                               episodes_per_policy=FRESH_EPISODES)
 
 
 #: SB3 PPO settings measured on the project's 2-core machines: 4 envs, 512 steps each per

@@ -150,3 +150,36 @@ def test_rows_on_an_old_dataset_version_are_stale_and_never_averaged():
             "(gaps +0.200, +0.300) | v2 (AVX2) |") in datasets
     assert datasets.count("| hopper (standard) |") == 1
     assert "## Stale rows" not in render_markdown(rows[2:], figure=None, manifest=entries)
+
+
+def test_fresh_suite_rows_get_their_own_section_and_stay_out_of_the_board(results):
+    import dataclasses
+
+    rows = load_rows([results])
+    fresh = [dataclasses.replace(r, task="hopper", preset="fresh", variant="mixed",
+                                 dataset="mbbench/hopper/fresh-mixed-v0",
+                                 dataset_sha256="f" * 64, ari=0.5)
+             for r in rows if r.ok and r.method == "kmeans-taat" and r.variant == "mixed"]
+    text = render_markdown(rows + fresh)
+    board, section = text.split("## Fresh-data suite")
+    assert "hopper (fresh)" not in board and "| hopper (fresh) | 0.500 ± 0.000 |" in section
+    assert "### ARI: mixed" in section and "### Estimated number of clusters" in section
+    assert render_markdown(rows).count("## Fresh-data suite") == 0
+
+
+def test_every_task_has_a_fresh_recipe_with_other_seeds_noise_and_episodes():
+    from mbbench.generate.collect import first_episode_seed
+    from mbbench.tasks import FRESH_EPISODES, FRESH_SIGMA, SEED_STRIDE, TASKS
+
+    for task in TASKS.values():
+        if "standard" not in task.recipes:
+            continue
+        standard, fresh = task.recipe("standard"), task.recipe("fresh")
+        assert fresh.exploration_sigma == FRESH_SIGMA != standard.exploration_sigma
+        assert fresh.episodes_per_policy == FRESH_EPISODES and fresh.algorithm == standard.algorithm
+        ours = {first_episode_seed(label, fresh.collect_seed) for label in range(6)}
+        board = range(first_episode_seed(0, standard.collect_seed),
+                      first_episode_seed(6, standard.collect_seed))
+        assert not any(seed in board for seed in ours)  # no episode starts where one did
+        assert all(first_episode_seed(0, fresh.collect_seed) - SEED_STRIDE >= seed
+                   for seed in board) or min(ours) > max(board)

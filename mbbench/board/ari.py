@@ -179,6 +179,19 @@ def _ours(grid: Grid, task: str, method: str, variant: str) -> str:
     return EMPTY
 
 
+def fresh_section(grid: Grid) -> list[str]:
+    """The fresh-data suite (``mbbench generate TASK --preset fresh``): every method's ARI and
+    K on data nothing was tuned on (the zoo's policies under other rollout seeds, another
+    noise, fewer episodes), beside the board's tables above and never averaged with them."""
+    lines = ["## Fresh-data suite", "",
+             "The standard policies collected under other rollout seeds, another noise and "
+             "fewer episodes per policy (`tasks.fresh_recipe`); no setting was chosen on these "
+             "datasets. The same methods and settings as above.", ""]
+    for variant in grid.variants():
+        lines += [f"### ARI: {variant}", ""] + ari_table(grid, variant) + [""]
+    return lines + ["### Estimated number of clusters", ""] + k_table(grid) + [""]
+
+
 def render_figure(rows: Sequence[ResultRow], path: str | Path) -> Path:
     """Grouped bar chart of mean ARI per dataset and method, one panel per variant."""
     plt = pyplot()

@@ -19,6 +19,7 @@ from mbbench.board.ari import (
     FIGURE_NAME,
     Grid,
     ari_table,
+    fresh_section,
     k_table,
     paper_table,
     render_figure,
@@ -161,7 +162,9 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
     ``analyses``: (path relative to the page, title) of the analysis outputs to link."""
     rows, stale = split_stale(rows, manifest or {})
     downstream = [r for r in rows if r.kind == "downstream"]
-    rows = [r for r in rows if r.kind == "clustering"]
+    # the fresh-data suite is apart from the board: its own section, in no table above it
+    fresh = [r for r in rows if r.kind == "clustering" and r.preset == "fresh"]
+    rows = [r for r in rows if r.kind == "clustering" and r.preset != "fresh"]
     if not rows:
         raise MbbenchError("no clustering result rows to build a leaderboard from")
     grid = Grid(rows)
@@ -207,6 +210,8 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
               "Our datasets are regenerated with other policies (see `mbbench/tasks.py`), so "
               "the numbers compare methods, not datasets.", ""]
     lines += paper_table(grid) + [""]
+    if fresh:
+        lines += fresh_section(Grid(fresh))
     section = downstream_section(downstream)
     if section:
         lines += section

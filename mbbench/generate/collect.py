@@ -1,8 +1,9 @@
 """Stage 3, collect: roll every selected behaviour policy out with exploration noise.
 
-Behaviour ``label`` uses episode seeds ``COLLECT_SEED + label * SEED_STRIDE + j`` (the env reset
-seed and the seed of the episode's N(0, sigma) action noise, see ``rollout``), keeps whole
-episodes until ``transitions_per_policy`` is reached, and is written to
+Behaviour ``label`` uses episode seeds ``collect_seed + label * SEED_STRIDE + j`` (the recipe's
+``collect_seed``; the env reset seed and the seed of the episode's N(0, sigma) action noise, see
+``rollout``), keeps whole episodes until ``transitions_per_policy`` is reached (or collects
+``episodes_per_policy`` of them, the fresh-data suite's), and is written to
 ``collect/behaviour-<label>.npz`` with a ``.json`` record. A finished behaviour whose record
 matches the policy's sha256 and the recipe is skipped, so a killed stage resumes where it was.
 """
@@ -38,8 +39,8 @@ class CollectJob:
     progress: bool = False
 
 
-def first_episode_seed(label: int) -> int:
-    return COLLECT_SEED + label * SEED_STRIDE
+def first_episode_seed(label: int, collect_seed: int = COLLECT_SEED) -> int:
+    return collect_seed + label * SEED_STRIDE
 
 
 def record_path(out: str | Path) -> Path:
@@ -49,10 +50,13 @@ def record_path(out: str | Path) -> Path:
 def expected_record(job: CollectJob) -> dict[str, Any]:
     """The parts of a behaviour's record that must match for its rollouts to be reused."""
     recipe = get_task(job.task).recipe(job.preset)
-    return {"label": job.label, "policy_sha256": job.sha256,
-            "budget_transitions": recipe.transitions_per_policy,
-            "sigma": recipe.exploration_sigma, "n_envs": recipe.collect_envs,
-            "first_episode_seed": first_episode_seed(job.label)}
+    record = {"label": job.label, "policy_sha256": job.sha256,
+              "budget_transitions": recipe.transitions_per_policy,
+              "sigma": recipe.exploration_sigma, "n_envs": recipe.collect_envs,
+              "first_episode_seed": first_episode_seed(job.label, recipe.collect_seed)}
+    if recipe.episodes_per_policy:
+        record["budget_episodes"] = recipe.episodes_per_policy
+    return record
 
 
 def is_collected(job: CollectJob) -> bool:
@@ -85,9 +89,11 @@ def collect_behaviour(job: CollectJob) -> dict[str, Any]:
     check_policy_file(job.weights, job.sha256)
     recipe = get_task(job.task).recipe(job.preset)
     rollouts = run_episodes(
-        get_task(job.task), load_policy(job.weights), first_seed=first_episode_seed(job.label),
+        get_task(job.task), load_policy(job.weights),
+        first_seed=first_episode_seed(job.label, recipe.collect_seed),
         sigma=recipe.exploration_sigma, n_envs=recipe.collect_envs,
-        budget_transitions=recipe.transitions_per_policy, progress=job.progress,
+        **({"n_episodes": recipe.episodes_per_policy} if recipe.episodes_per_policy
+           else {"budget_transitions": recipe.transitions_per_policy}), progress=job.progress,
         desc=f"{job.task} behaviour {job.label}",
     )
     data = rollouts.data.with_labels(np.full(rollouts.data.n_episodes, job.label))

@@ -45,8 +45,9 @@ def mix_task(task_name: str, preset: str, selection: dict, collected: list[dict]
     task = get_task(task_name)
     register_task_envs(task)  # the env spec goes into the Minari metadata
     parts = [read_d4rl_file(p) for p in npz_paths]
-    seeds = np.concatenate([first_episode_seed(c["label"]) + np.arange(c["n_episodes"])
-                            for c in collected])
+    collect_seed = get_task(task_name).recipe(preset).collect_seed
+    seeds = np.concatenate([first_episode_seed(c["label"], collect_seed)
+                            + np.arange(c["n_episodes"]) for c in collected])
     joined = Trajectories.concatenate(parts, metadata=_metadata(task_name, preset, selection))
     held = collected_tiers(joined, selection)
     joined = joined.with_metadata(collected_tiers=held)
@@ -134,8 +135,9 @@ def _metadata(task_name: str, preset: str, selection: dict) -> dict[str, Any]:
         "policies": selection["policies"],
         "selection": {k: v for k, v in selection.items() if k != "policies"},
         "recipe": asdict(recipe),
-        "collection": {"first_episode_seed_per_label": [first_episode_seed(p["label"]) for p
-                                                        in selection["policies"]],
+        "collection": {"first_episode_seed_per_label": [
+                           first_episode_seed(p["label"], recipe.collect_seed)
+                           for p in selection["policies"]],
                        "sigma": recipe.exploration_sigma, "noise": "N(0, sigma) per episode "
                        "from default_rng(episode seed), clipped to the action box"},
         "reference_scores": {"random": task.ref_random, "expert": task.ref_expert,
