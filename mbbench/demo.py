@@ -17,7 +17,8 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from mbbench import paper_numbers
-from mbbench.board.page import PAPER_COLUMNS, publish
+from mbbench.board.ari import PAPER_COLUMNS
+from mbbench.board.page import publish
 from mbbench.data import Trajectories
 from mbbench.evaluation.clustering import run_clustering
 from mbbench.evaluation.rows import ResultRow

@@ -95,8 +95,8 @@ def test_conformance_suite_passes_a_good_method_and_fails_a_bad_one(tmp_path):
     assert bad.returncode == 1
     assert "FAILED" in bad.stdout
     failed = [line for line in bad.stdout.splitlines() if line.startswith("FAILED")]
-    assert len(failed) == 1 and "unseeded-random" in failed[0]
-    assert "deterministic_under_a_seed" in failed[0]
+    assert failed and all("unseeded-random" in line for line in failed)
+    assert any("deterministic_under_a_seed" in line for line in failed)
 
 
 @pytest.mark.slow

@@ -68,7 +68,8 @@ def rebuild_check(rebuilds: Sequence[str], board_results: Sequence[str | Path],
     board, _ = split_stale(load_rows(board_results), entries)  # the current methods' rows
     published = _means(board, {entries[o]["sha256"]: entries[o]["variant"]
                                for o in originals.values()})
-    table = published.join(ours, lsuffix="_published", rsuffix="_rebuild", how="inner")
+    table = published.merge(ours, left_index=True, right_index=True,
+                            suffixes=("_published", "_rebuild"))
     if table.empty:
         raise MbbenchError(f"no board rows on {', '.join(sorted(set(originals.values())))} in "
                            f"{', '.join(map(str, board_results))} to compare with")
