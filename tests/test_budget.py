@@ -70,9 +70,10 @@ def test_the_table_measures_the_gap_its_sign_and_the_order_of_the_behaviours():
     assert row["tau"] == pytest.approx(-1 / 3)  # 0 > 1 > 2 at 5k, 1 > 2 > 0 at 50k
     assert row["multi_plateau"] == 50_000 and row["largest"] == 50_000
     assert row["uni_plateau"] == 5_000  # the best behaviour is best at 5k
-    # a group with a missing checkpoint (a policy not finished) is left out
+    # a group with a missing checkpoint or a missing policy (one still training) is left out
     assert budget.ladder_table(frame[(frame["behaviour"] != "2") | (frame["step"] < 50_000)]
                                ).empty
+    assert budget.ladder_table(frame[frame["behaviour"] != "2"], planned={("t", "bc"): 4}).empty
 
 
 def test_a_ladder_cut_off_and_resumed_ends_where_an_uninterrupted_one_would(

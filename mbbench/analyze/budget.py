@@ -159,6 +159,10 @@ def budget_ladder(datasets: Sequence[str], algorithms: Sequence[str], out: str |
         results[result["key"]] = result
         report(f"trained {jobs[result['key']].what} in {result['time_s']:.0f} s")
     frame = ladder_curves(entries, results)
+    planned = {}
+    for entry in entries:
+        planned.setdefault((entry.task, entry.algorithm), set()).add(entry.behaviour)
+    frame.attrs["planned"] = {k: len(v) for k, v in planned.items()}
     write_ladder(frame, out, command)
     if failures:
         report(f"{len(failures)} polic{'y' if len(failures) == 1 else 'ies'} failed; rerun "
@@ -199,16 +203,22 @@ def plateau(steps: Sequence[int], scores: Sequence[float],
     return int(steps[int(np.flatnonzero(scores >= best_from_here - tolerance)[0])])
 
 
-def ladder_table(frame: pd.DataFrame, short: int | None = None) -> pd.DataFrame:
+def ladder_table(frame: pd.DataFrame, short: int | None = None,
+                 planned: dict[tuple[str, str], int] | None = None) -> pd.DataFrame:
     """One row per (task, algorithm) whose Multi and behaviours are all finished: plateaus,
     Uni* - Multi at ``short`` and at the largest budget, whether its sign holds, Kendall's tau
     of the behaviours' order between the two, and Multi's and Uni*'s final / last-3 / best.
-    ``short`` defaults to :data:`SHORT_BUDGET` (the last checkpoint at or below it is used)."""
+    ``short`` defaults to :data:`SHORT_BUDGET` (the last checkpoint at or below it is used);
+    ``planned``: how many curves (Multi and the behaviours) each group has in all, so that a
+    group with one still training is left out (default: the frame's ``attrs["planned"]``, which
+    :func:`budget_ladder` sets)."""
     short = SHORT_BUDGET if short is None else short
     out = []
     for (task, algorithm), part in frame.groupby(["task", "algorithm"], sort=True):
         mean = part.groupby(["behaviour", "step"])["score"].mean().unstack("step")
-        if "multi" not in mean.index or len(mean.index) < 3 or mean.isna().any().any():
+        expected = (planned or frame.attrs.get("planned") or {}).get((task, algorithm), 3)
+        if ("multi" not in mean.index or len(mean.index) < expected
+                or mean.isna().any().any()):
             continue  # the group is not finished (or its policies' budgets differ)
         steps = [int(s) for s in mean.columns]
         multi = mean.loc["multi"].to_numpy()
@@ -232,7 +242,8 @@ def ladder_table(frame: pd.DataFrame, short: int | None = None) -> pd.DataFrame:
 
 
 def write_ladder(frame: pd.DataFrame, out: Path, command: str = "") -> None:
-    """``budget.csv`` (every checkpoint), ``budget.md`` (the table) and ``budget-<task>.png``."""
+    """``budget.csv`` (every checkpoint), ``budget.md`` (the table of the finished groups) and
+    ``budget-<task>.png``."""
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / "budget.csv", frame.to_csv(index=False))
     table = ladder_table(frame)
