@@ -222,6 +222,7 @@ def test_scaling_exponent_is_fitted_on_cpu_time_not_wall_time():
     assert scaling_exponents(table)["m"] == pytest.approx(1.0)
 
 
+@pytest.mark.slow
 def test_the_rebuild_check_sets_the_board_beside_a_rebuild_and_records_the_outcome(tmp_path):
     from mbbench import storage
     from mbbench.analyze.rebuild_check import rebuild_check

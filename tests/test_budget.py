@@ -76,6 +76,7 @@ def test_the_table_measures_the_gap_its_sign_and_the_order_of_the_behaviours():
     assert budget.ladder_table(frame[frame["behaviour"] != "2"], planned={("t", "bc"): 4}).empty
 
 
+@pytest.mark.slow
 def test_a_ladder_cut_off_and_resumed_ends_where_an_uninterrupted_one_would(
         tmp_path, monkeypatch):
     from mbbench.offline_rl import policy

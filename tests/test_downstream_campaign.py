@@ -150,6 +150,7 @@ def test_the_board_gets_a_downstream_section_in_table_7s_layout(tmp_path):
         assert (tmp_path / "board" / figure).stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_the_board_keeps_each_budget_in_its_own_table_and_never_averages_across(tmp_path):
     """Rows of 20 and 40 gradient steps: two tables, each named by its budget, with its own
     average; an average over both is refused; every table has final / last-3 / best."""

@@ -181,4 +181,4 @@ def test_every_task_has_a_fresh_recipe_with_other_seeds_noise_and_episodes():
         board = range(first_episode_seed(0, standard.collect_seed),
                       first_episode_seed(6, standard.collect_seed))
         assert not any(seed in board for seed in ours)  # no episode starts where one did
-        assert min(ours) - max(board) >= SEED_STRIDE  # nor within a behaviour's seed range
+        assert min(ours) - board[-1] >= SEED_STRIDE  # nor within a behaviour's seed range
