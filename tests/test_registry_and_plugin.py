@@ -107,3 +107,24 @@ def test_benchmark_cases_record_results(tmp_path):
     assert proc.returncode == 0, proc.stdout[-2000:]
     assert "4 passed" in proc.stdout
     assert len(results.read_text().splitlines()) == 4
+
+
+def test_a_check_given_an_instance_runs_with_its_settings():
+    """Conformance checks take an instance as scikit-learn's do: every run uses its settings."""
+    from mbbench.conformance.checks import check_deterministic_under_a_seed
+    from mbbench.methods.constraints import OfType
+
+    class MaybeUnseeded(ClusteringMethod):
+        name = "maybe-unseeded"
+        parameter_constraints = {"seeded": [OfType(bool)]}
+
+        def __init__(self, seeded: bool = True):
+            self.seeded = seeded
+
+        def fit_predict(self, data, n_clusters=None, seed=0):
+            rng = np.random.default_rng(seed if self.seeded else None)
+            return rng.integers(0, 3, data.n_episodes)
+
+    check_deterministic_under_a_seed(MaybeUnseeded)  # the default: seeded
+    with pytest.raises(AssertionError, match="different labels"):
+        check_deterministic_under_a_seed(MaybeUnseeded(seeded=False))

@@ -1,8 +1,9 @@
 """The contract every clustering method must meet, as plain functions (scikit-learn's
 ``check_estimator`` and ``parametrize_with_checks`` for mbbench methods).
 
-Each check takes a method class (or a registered name) and raises ``AssertionError`` naming
-what is wrong. Call them from your own tests::
+Each check takes a method class, a registered name or an instance (whose hyperparameters every
+run of the check then uses, each run on a fresh copy, as scikit-learn's ``clone``) and raises
+``AssertionError`` naming what is wrong. Call them from your own tests::
 
     from mbbench.conformance import parametrize_with_checks
 
@@ -35,13 +36,22 @@ EASY = ToyConfig(n_behaviours=3, episodes_per_behaviour=20, min_length=30, max_l
 #: per-transition K-means baselines are faithful yet weak; conformance is sanity, not rank.
 EASY_ARI = 0.25
 
-MethodLike = type[ClusteringMethod] | str
+MethodLike = type[ClusteringMethod] | str | ClusteringMethod
 Check = Callable[[MethodLike], None]
 _SMALL: list[Trajectories] = []
 
 
 def _class(method: MethodLike) -> type[ClusteringMethod]:
+    if isinstance(method, ClusteringMethod):
+        return type(method)
     return get_method(method) if isinstance(method, str) else method
+
+
+def _fresh(method: MethodLike) -> ClusteringMethod:
+    """A new instance: the default one of a class or name, a copy of an instance's settings."""
+    if isinstance(method, ClusteringMethod):
+        return type(method)(**method.get_params())
+    return _class(method)()
 
 
 def _small() -> Trajectories:
@@ -56,7 +66,7 @@ def _small() -> Trajectories:
 
 def _run(method: MethodLike, data: Trajectories, seed: int = 0,
          k: int | None = None) -> np.ndarray:
-    instance = _class(method)()
+    instance = _fresh(method)
     if instance.needs_k and k is None:
         k = max(data.n_behaviours, 1)
     labels = instance.fit_predict(data, n_clusters=k if instance.needs_k else None, seed=seed)
@@ -72,7 +82,8 @@ def check_constructor_only_stores_hyperparameters(method: MethodLike) -> None:
     instance = cls()
     assert instance.get_params() == cls.param_defaults(), \
         "__init__ must store each keyword argument under its own name, and nothing else"
-    assert cls(**instance.get_params()).get_params() == instance.get_params()
+    for given in (instance, _fresh(method)):  # the defaults, and an instance's own settings
+        assert cls(**given.get_params()).get_params() == given.get_params()
     assert isinstance(cls.needs_k, bool), "needs_k must be True or False"
     if isinstance(method, str):
         assert cls.name == method, f"registered as {method!r} but named {cls.name!r}"
@@ -81,6 +92,7 @@ def check_constructor_only_stores_hyperparameters(method: MethodLike) -> None:
 def check_default_hyperparameters_meet_the_constraints(method: MethodLike) -> None:
     cls = _class(method)
     cls().validate_params()
+    _fresh(method).validate_params()
     unknown = set(cls.parameter_constraints) - set(cls.param_defaults())
     assert not unknown, f"constraints name no hyperparameter: {sorted(unknown)}"
     assert set(cls.runtime_params) <= set(cls.param_defaults()), \
@@ -146,7 +158,7 @@ def check_sensible_on_an_easy_toy_task(method: MethodLike) -> None:
 
 def check_the_evaluator_scores_its_output(method: MethodLike) -> None:
     data = _small()
-    row = evaluate(_class(method), data, seed=0)
+    row = evaluate(_fresh(method), data, seed=0)
     assert row.status == "ok", row.error
     assert -1.0 <= row.ari <= 1.0 and row.k_true == data.n_behaviours
 
@@ -191,4 +203,7 @@ def parametrize_with_checks(methods: Sequence[MethodLike]):
 
 
 def _name(method: MethodLike) -> str:
-    return method if isinstance(method, str) else (method.name or method.__name__)
+    if isinstance(method, str):
+        return method
+    cls = _class(method)
+    return cls.name or cls.__name__
