@@ -1,13 +1,23 @@
-"""Shared fixtures: every test gets its own empty Minari datasets root."""
+"""Shared fixtures: every test gets its own empty Minari datasets root.
+
+Each test process uses one torch thread (and its subprocesses one OpenMP thread): the suite
+runs on two processes over the two cores of CI, and two threads each would oversubscribe them.
+"""
 
 from __future__ import annotations
 
-import numpy as np
-import pytest
-import torch
+import os
 
-from mbbench.data import Trajectories
-from mbbench.generate.toy import ToyConfig, make_toy_dataset
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import torch  # noqa: E402
+
+from mbbench.data import Trajectories  # noqa: E402
+from mbbench.generate.toy import ToyConfig, make_toy_dataset  # noqa: E402
+
+torch.set_num_threads(1)
 
 
 @pytest.fixture(autouse=True)
@@ -55,7 +65,6 @@ def tiered() -> Trajectories:
     and 2 weak behaviours whose actions differ in quality, not only in kind."""
     from mbbench.catalog import TIERED_TOY
 
-    torch.set_num_threads(1)
     return make_toy_dataset(TIERED_TOY)
 
 

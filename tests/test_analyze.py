@@ -57,6 +57,7 @@ def test_the_command_writes_every_table_and_figure(tmp_path):
     assert "| toy | " in (out / "README.md").read_text()
 
 
+@pytest.mark.slow
 def test_update_redoes_one_task_and_keeps_the_others(tmp_path):
     import pandas as pd
 

@@ -40,7 +40,8 @@ def test_deterministic_given_seed():
 
 def test_every_trajectory_gets_a_label_and_diagnostics_explain_k(tmp_path):
     data = make_toy_dataset(ToyConfig(n_behaviours=2, episodes_per_behaviour=30, seed=8))
-    labels = make_method("behaviour-aware", {"diagnostics": str(tmp_path)}).fit_predict(data)
+    labels = make_method("behaviour-aware", {"diagnostics": str(tmp_path), "train_steps": 100,
+                                             "warm_steps": 30, "n_members": 3}).fit_predict(data)
     assert labels.shape == (data.n_episodes,) and labels.min() == 0
     trace = json.loads((tmp_path / "trace.json").read_text())
     assert trace["k"] == len(trace["clusters"]) == np.unique(labels).size
