@@ -1,0 +1,114 @@
+"""TriFinger in simulation: the seeded flat env and the scripted impedance controllers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mbbench.errors import MbbenchError
+from mbbench.generate.trifinger_controller import (
+    TORQUE_LIMIT,
+    ControllerParams,
+    CubeController,
+    read_params,
+    write_params,
+)
+
+pytest.importorskip("trifinger_rl_datasets", reason="the trifinger extra is not installed")
+
+from mbbench.generate.trifinger_env import TriFingerCubeEnv  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def push() -> TriFingerCubeEnv:
+    env = TriFingerCubeEnv(difficulty=1, episode_length=750)
+    yield env
+    env.close()
+
+
+def _rollout(env: TriFingerCubeEnv, seed: int, steps: int, policy) -> tuple[np.ndarray, list]:
+    obs, _ = env.reset(seed=seed)
+    observations, successes = [obs], []
+    for _ in range(steps):
+        obs, _, _, _, info = env.step(policy(obs))
+        observations.append(obs)
+        successes.append(info["success"])
+    return np.stack(observations), successes
+
+
+def test_the_same_seed_gives_the_same_bytes_and_leaves_the_global_generator_alone(push):
+    np.random.seed(123)  # noqa: NPY002 (the simulator's own generator is the global one)
+    state = np.random.get_state()[1].copy()  # noqa: NPY002
+    zero = lambda obs: np.zeros(9)  # noqa: E731
+    first, _ = _rollout(push, 7, 5, zero)
+    np.testing.assert_array_equal(np.random.get_state()[1], state)  # noqa: NPY002
+    again, _ = _rollout(push, 7, 5, zero)
+    other, _ = _rollout(push, 8, 5, zero)
+    assert first.tobytes() == again.tobytes()
+    assert not np.array_equal(first[0], other[0])  # another cube pose and goal
+
+
+def test_observations_are_flat_as_in_the_real_datasets(push):
+    assert push.observation_space.shape == (97,)
+    obs, _ = push.reset(seed=0)
+    assert obs.shape == (97,) and obs.dtype == np.float32
+    cube = push.layout.take(obs, "camera_observation/object_position")
+    assert cube.shape == (3,) and abs(cube[2] - 0.0325) < 0.005  # resting on the table
+    with pytest.raises(MbbenchError, match="no observation key"):
+        push.layout.take(obs, "camera_observation/nothing")
+
+
+def test_lift_observations_have_the_goal_keypoints():
+    env = TriFingerCubeEnv(difficulty=4, episode_length=1500)
+    try:
+        assert env.observation_space.shape == (139,)
+        assert env.layout.slices["desired_goal/object_keypoints"].stop - \
+            env.layout.slices["desired_goal/object_keypoints"].start == 24
+    finally:
+        env.close()
+
+
+def test_controller_parameters_round_trip_and_bad_ones_are_named(tmp_path):
+    params = ControllerParams(grasp="push", kp=120.0, carry=0.9)
+    write_params(params, tmp_path / "p.json", {"tier": "weak"})
+    assert read_params(tmp_path / "p.json") == params
+    with pytest.raises(MbbenchError, match="grasp must be one of"):
+        ControllerParams(grasp="pinch")
+    with pytest.raises(MbbenchError, match="kd must be finite"):
+        ControllerParams(kd=float("nan"))
+    (tmp_path / "q.json").write_text('{"format": "mbbench-controller-v1", '
+                                     '"params": {"kp": 1.0, "speed": 2}}')
+    with pytest.raises(MbbenchError, match="unknown controller parameters.*speed"):
+        read_params(tmp_path / "q.json")
+
+
+def test_torques_stay_within_the_limits_and_batch_like_single_rows(push):
+    controller = CubeController(ControllerParams(), push.layout, lift_task=False)
+    obs, _ = push.reset(seed=1)
+    batch = np.stack([obs, obs + np.float32(0.01)])
+    torques = controller(batch)
+    assert torques.shape == (2, 9) and np.abs(torques).max() <= TORQUE_LIMIT
+    np.testing.assert_allclose(controller(batch[1]), torques[1])
+
+
+@pytest.mark.slow
+def test_the_grasp_carries_the_cube_to_the_goal_and_a_slack_one_does_not(push):
+    """Seed 3: the default controller grasps the cube and holds it at the goal; with no carry
+    force the same grasp never moves it there."""
+    expert = CubeController(ControllerParams(), push.layout, lift_task=False)
+    _, success = _rollout(push, 3, 400, expert)
+    assert sum(success) > 100 and expert.last_contacts.sum() >= 2
+    slack = CubeController(ControllerParams(carry=0.0), push.layout, lift_task=False)
+    _, success = _rollout(push, 3, 400, slack)
+    assert sum(success) == 0
+
+
+def test_the_ids_register_with_their_episode_lengths():
+    import gymnasium as gym
+
+    from mbbench.generate.trifinger_env import register_trifinger_envs
+
+    register_trifinger_envs()
+    register_trifinger_envs()  # idempotent
+    assert gym.spec("mbbench/TriFingerPush-v0").max_episode_steps == 750
+    assert gym.spec("mbbench/TriFingerLift-v0").max_episode_steps == 1500
