@@ -149,7 +149,7 @@ def _cmd_run(args: argparse.Namespace) -> None:
     from mbbench.methods.base import parse_param_list
     from mbbench.methods.registry import get_method
 
-    names = [m.strip() for m in args.method.split(",") if m.strip()]
+    names = _method_names(args.method)
     classes = [get_method(name) for name in names]
     params = split_params(classes, parse_param_list(args.param))
     rows = run_clustering(
@@ -161,13 +161,18 @@ def _cmd_run(args: argparse.Namespace) -> None:
     print(f"results: {args.results}")
 
 
+def _method_names(spec: str) -> list[str]:
+    """Method names from ``M`` or ``M1,M2`` (blanks dropped)."""
+    return [m.strip() for m in spec.split(",") if m.strip()]
+
+
 def _cmd_downstream(args: argparse.Namespace) -> None:
     from mbbench.evaluation.clustering import split_params
     from mbbench.evaluation.downstream import ORACLE, format_downstream, run_downstream
     from mbbench.methods.base import parse_param_list
     from mbbench.methods.registry import get_method
 
-    names = [m.strip() for m in args.method.split(",") if m.strip()]
+    names = _method_names(args.method)
     classes = [get_method(name) for name in names if name != ORACLE]
     rows = run_downstream(
         names, catalog.resolve_many(args.dataset),
@@ -290,7 +295,8 @@ def _cmd_demo(args: argparse.Namespace) -> None:
 
     seeds = args.seeds if args.seeds is not None else (2 if args.toy else 1)
     run_demo(args.out, zoo=args.zoo, episodes=args.episodes, seeds=seeds,
-             workers=args.workers, toy=args.toy)
+             workers=args.workers, toy=args.toy,
+             methods=_method_names(args.method) if args.method else None)
 
 
 def _cmd_generate(args: argparse.Namespace) -> None:
@@ -535,10 +541,8 @@ def build_parser() -> argparse.ArgumentParser:
                                "it, print the board beside the paper's numbers")
     p.add_argument("--toy", action="store_true",
                    help="the toy-only demo instead (3 built-in toy datasets, 2 seeds)")
-    p.add_argument("--board-results", nargs="*",
-                   help="rebuild: the board's results files (default leaderboard/results/*)")
-    p.add_argument("--no-train", action="store_true",
-                   help="budget: only write the outputs of the policies finished so far")
+    p.add_argument("--method", help="only these methods, comma-separated (default: every "
+                                    "registered one)")
     p.add_argument("--episodes", type=int, default=20, help="episodes per behaviour policy")
     p.add_argument("--seeds", type=int, default=None, help="seeds (default 1; toy 2)")
     p.add_argument("--workers", type=int, default=2)

@@ -10,7 +10,7 @@ beside it, and writes the markdown board and figure. ``toy=True`` keeps the olde
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -85,11 +85,12 @@ def paper_beside_ours(rows: list[ResultRow]) -> str:
 
 
 def run_demo(out: str | Path, zoo: str | Path = "zoo", episodes: int = 20, seeds: int = 1,
-             workers: int = 2, toy: bool = False, report: Callable[[str], None] = print) -> Path:
-    """The whole demo; returns the written board's path."""
+             workers: int = 2, toy: bool = False, report: Callable[[str], None] = print,
+             methods: Sequence[str] | None = None) -> Path:
+    """The whole demo (every registered method, or ``methods``); returns the board's path."""
     out = Path(out)
     results = out / "results.jsonl"
-    methods = list(available_methods())
+    methods = list(methods) if methods else list(available_methods())
     if toy:
         datasets = list(TOY_DATASETS)
     else:

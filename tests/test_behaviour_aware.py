@@ -14,12 +14,13 @@ GRADED = ToyConfig(pair_closeness=0.8, separation=0.3)
 
 
 @pytest.mark.slow
-def test_finds_six_graded_behaviours(toy):
-    for data in (toy, make_toy_dataset(GRADED)):
-        row = evaluate("behaviour-aware", data, seed=0)
-        assert row.status == "ok", row.error
-        assert row.k_estimated == 6
-        assert row.ari >= 0.95
+@pytest.mark.parametrize("graded", [False, True], ids=["lattice", "graded-pairs"])
+def test_finds_six_graded_behaviours(toy, graded):
+    data = make_toy_dataset(GRADED) if graded else toy
+    row = evaluate("behaviour-aware", data, seed=0)
+    assert row.status == "ok", row.error
+    assert row.k_estimated == 6
+    assert row.ari >= 0.95
 
 
 @pytest.mark.parametrize("n_behaviours", [1, pytest.param(2, marks=pytest.mark.slow)])

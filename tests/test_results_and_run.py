@@ -143,15 +143,16 @@ def test_demo_on_real_data_regenerates_hopper_from_the_zoo(tmp_path, capsys, dat
 
 
 @pytest.mark.slow
-def test_toy_demo_runs_every_method_and_prints_the_board(tmp_path, capsys):
-    from mbbench.methods import available_methods
-
+def test_toy_demo_runs_the_chosen_methods_and_prints_the_board(tmp_path, capsys):
+    """The toy demo, on two fast methods: every method runs in the real-data demo above."""
+    chosen = ["kmeans-taat", "pg-kmeans"]
     out = tmp_path / "demo"
-    assert main(["demo", "--toy", "--seeds", "1", "--out", str(out)]) == 0
+    assert main(["demo", "--toy", "--seeds", "1", "--method", ",".join(chosen),
+                 "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     for variant in ("mixed", "imbalanced", "noisy"):
         assert f"## ARI: {variant}" in printed
     header = next(line for line in printed.splitlines() if line.startswith("| dataset"))
-    assert all(name in header for name in available_methods())
+    assert all(name in header for name in chosen) and "behaviour-aware" not in header
     assert (out / "README.md").exists() and (out / "ari.png").exists()
-    assert len(ResultStore(out / "results.jsonl").read()) == 3 * len(available_methods())
+    assert len(ResultStore(out / "results.jsonl").read()) == 3 * len(chosen)
