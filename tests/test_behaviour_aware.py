@@ -34,7 +34,7 @@ def test_finds_one_or_two_behaviours(n_behaviours):
 @pytest.mark.slow
 def test_deterministic_given_seed():
     data = make_toy_dataset(ToyConfig(n_behaviours=2, episodes_per_behaviour=30, seed=7))
-    method = make_method("behaviour-aware")
+    method = make_method("behaviour-aware", {"train_steps": 100, "warm_steps": 30})
     np.testing.assert_array_equal(method.fit_predict(data, seed=4),
                                   method.fit_predict(data, seed=4))
 

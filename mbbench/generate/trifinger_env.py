@@ -20,6 +20,7 @@ resets (``reset_fingers`` + ``reset_cube``).
 from __future__ import annotations
 
 import contextlib
+import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -95,9 +96,11 @@ class TriFingerCubeEnv(gym.Env):
 
     def __init__(self, difficulty: int, episode_length: int) -> None:
         sim_class, self._move_cube = _import_sim()
-        self.sim = sim_class(episode_length=episode_length, difficulty=difficulty,
-                             keypoint_obs=True, obs_action_delay=0, reward_type="dense",
-                             visualization=False, image_obs=False)
+        with warnings.catch_warnings():  # its float64 limits in float32 boxes, warned per box
+            warnings.filterwarnings("ignore", message=".*precision lowered by casting")
+            self.sim = sim_class(episode_length=episode_length, difficulty=difficulty,
+                                 keypoint_obs=True, obs_action_delay=0, reward_type="dense",
+                                 visualization=False, image_obs=False)
         self._dict_space = self.sim.observation_space
         self.layout = observation_layout(self._dict_space)
         flat = gym.spaces.flatten_space(self._dict_space)
