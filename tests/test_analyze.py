@@ -43,6 +43,7 @@ def test_mcs_finds_one_behaviour_at_small_g(toy):
     assert list(frame["g"]) == [2, 3, 4] and (frame["runs"] == 10).all()
 
 
+@pytest.mark.slow
 def test_the_command_writes_every_table_and_figure(tmp_path):
     from mbbench.cli import main
 
@@ -109,6 +110,7 @@ def tiny_training(monkeypatch):
     return start
 
 
+@pytest.mark.slow
 def test_uni_vs_multi_trains_each_behaviour_and_their_union_once(tmp_path, tiny_training):
     from mbbench.analyze import uni_vs_multi as module
 
@@ -126,6 +128,7 @@ def test_uni_vs_multi_trains_each_behaviour_and_their_union_once(tmp_path, tiny_
     assert (tmp_path / "uni-vs-multi-toy.png").stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_uni_vs_multi_reuses_a_downstream_stores_behaviour_policies(tmp_path, tiny_training):
     from mbbench.analyze import uni_vs_multi as module
     from mbbench.evaluation import downstream

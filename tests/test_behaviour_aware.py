@@ -23,7 +23,8 @@ def test_finds_six_graded_behaviours(toy, graded):
     assert row.ari >= 0.95
 
 
-@pytest.mark.parametrize("n_behaviours", [1, pytest.param(2, marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("n_behaviours", [1, 2])
 def test_finds_one_or_two_behaviours(n_behaviours):
     data = make_toy_dataset(ToyConfig(n_behaviours=n_behaviours, seed=5))
     row = evaluate("behaviour-aware", data, seed=0)
@@ -39,6 +40,7 @@ def test_deterministic_given_seed():
                                   method.fit_predict(data, seed=4))
 
 
+@pytest.mark.slow
 def test_every_trajectory_gets_a_label_and_diagnostics_explain_k(tmp_path):
     data = make_toy_dataset(ToyConfig(n_behaviours=2, episodes_per_behaviour=30, seed=8))
     labels = make_method("behaviour-aware", {"diagnostics": str(tmp_path), "train_steps": 100,

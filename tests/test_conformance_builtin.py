@@ -6,6 +6,8 @@ the member networks train, and at the defaults these checks alone took about 4 m
 suite. Their defaults are exercised by tests/test_behaviour_aware.py and tests/test_refined.py.
 """
 
+import pytest
+
 from mbbench.conformance import parametrize_with_checks
 from mbbench.methods.registry import BUILTIN_METHODS, get_method
 
@@ -16,10 +18,13 @@ QUICK = {
                                 "refine_steps": 50, "refine_test_steps": 100},
 }
 
-METHODS = [get_method(name)(**QUICK[name]) if name in QUICK else name
-           for name in BUILTIN_METHODS]
 
-
-@parametrize_with_checks(METHODS)
+@parametrize_with_checks([name for name in BUILTIN_METHODS if name not in QUICK])
 def test_builtin_method(method, check):
+    check(method)
+
+
+@pytest.mark.slow  # even briefly trained, a few seconds per check
+@parametrize_with_checks([get_method(name)(**settings) for name, settings in QUICK.items()])
+def test_builtin_trained_method(method, check):
     check(method)

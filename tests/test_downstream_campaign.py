@@ -34,6 +34,7 @@ def run(tmp_path, methods=("oracle", "kmeans-taat"), **kwargs):
     return run_downstream(list(methods), ["toy-tiered"], **settings)
 
 
+@pytest.mark.slow
 def test_rows_hold_the_four_headline_numbers_and_every_cluster(tmp_path, counted):
     rows = run(tmp_path)
     assert [r.method for r in rows] == ["oracle", "kmeans-taat"]
@@ -58,6 +59,7 @@ def test_rows_hold_the_four_headline_numbers_and_every_cluster(tmp_path, counted
     assert clustering[0].labels_sha256 == kmeans.labels_sha256
 
 
+@pytest.mark.slow
 def test_a_rerun_serves_rows_and_policies_from_the_store(tmp_path, counted):
     first = run(tmp_path)
     trained = len(counted)
@@ -69,6 +71,7 @@ def test_a_rerun_serves_rows_and_policies_from_the_store(tmp_path, counted):
     assert len(more) == 4
 
 
+@pytest.mark.slow
 def test_an_interrupted_run_resumes_with_the_missing_policies(tmp_path, counted, monkeypatch):
     train = downstream.train_and_evaluate
 
@@ -88,6 +91,7 @@ def test_an_interrupted_run_resumes_with_the_missing_policies(tmp_path, counted,
     assert len(list((tmp_path / "r.jsonl.policies").glob("*.json"))) == 7
 
 
+@pytest.mark.slow
 def test_a_diverging_policy_gives_a_failed_row_and_the_rest_goes_on(tmp_path, monkeypatch):
     train = downstream.train_and_evaluate
 
@@ -132,6 +136,7 @@ def test_a_dataset_of_another_environment_is_refused():
         downstream.dataset_task(data.with_metadata(task=None))
 
 
+@pytest.mark.slow
 def test_the_board_gets_a_downstream_section_in_table_7s_layout(tmp_path):
     from mbbench.board.page import publish
     from mbbench.evaluation.clustering import run_clustering

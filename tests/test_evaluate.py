@@ -67,6 +67,7 @@ def test_broken_plugins_give_failed_rows_and_others_still_run(tmp_path):
     assert sorted(r["status"] for r in stored) == ["failed"] * 4 + ["ok"]
 
 
+@pytest.mark.slow
 def test_broken_plugins_in_worker_processes(tmp_path):
     rows = run_clustering([Raises, Sleeps, "kmeans-taat"], ["toy"], results=None, workers=2,
                          time_limit=1.0, progress=False)

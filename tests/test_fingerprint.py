@@ -80,6 +80,7 @@ def test_a_dropped_behaviour_or_other_episode_counts_are_named(published):
     assert {f.statistic for f in fewer} == {"episodes"} and len(fewer) == 4
 
 
+@pytest.mark.slow
 def test_verify_judges_other_bytes_by_the_fingerprint_and_says_when_there_is_none(
         published, tmp_path, monkeypatch):
     from mbbench import storage
@@ -105,6 +106,7 @@ def test_verify_judges_other_bytes_by_the_fingerprint_and_says_when_there_is_non
         fp.compare({"labels": {}}, fingerprint, tolerance)
 
 
+@pytest.mark.slow
 def test_a_fingerprint_is_recorded_only_from_the_published_bytes(tmp_path):
     from mbbench import storage
 

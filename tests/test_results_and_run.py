@@ -12,6 +12,7 @@ from mbbench.evaluation.results import ResultStore
 from mbbench.evaluation.rows import ResultRow
 
 
+@pytest.mark.slow
 def test_cli_run_on_fresh_install_builds_toy_on_the_fly(tmp_path, datasets_root):
     results = tmp_path / "r.jsonl"
     proc = subprocess.run(
