@@ -20,16 +20,25 @@ def mix(tiered):
     return Transitions.of_episodes(tiered)
 
 
+def _return_on_the_toy(policy) -> float:
+    return evaluate_online(get_task("toy"), policy.act, n_episodes=16).summary()["return_mean"]
+
+
+@pytest.fixture(scope="module")
+def bc_return_on_the_mix(mix) -> float:
+    return _return_on_the_toy(ALGORITHMS["bc"].train(mix, steps=1500, seed=0))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", CRITICS)
-def test_offline_rl_on_the_mix_improves_on_bc_on_the_mix(mix, name):
-    """BC on the mix averages the tiers (~-32); the critics steer CRR, TD3+BC and IQL towards
-    the experts' return (-9 to -13 for TD3+BC, IQL and d3rlpy's versions, seeds 0 and 1)."""
-    toy = get_task("toy")
-    learned, bc = (evaluate_online(toy, ALGORITHMS[a].train(mix, steps=1500, seed=0).act,
-                                   n_episodes=16).summary()["return_mean"]
-                   for a in (name, "bc"))
-    assert learned > bc + 10.0, (learned, bc)
+def test_offline_rl_on_the_mix_improves_on_bc_on_the_mix(mix, bc_return_on_the_mix, name):
+    """BC on the mix averages the tiers (about -50); the critics steer CRR, TD3+BC and IQL
+    towards the experts' return (-13 to -26 with 64-unit layers, seed 0). The layers are small
+    to keep the test short: the property is the algorithm's, not the network's."""
+    algorithm = ALGORITHMS[name]
+    learned = _return_on_the_toy(algorithm.train(mix, steps=1500, seed=0,
+                                                 config=algorithm.config(hidden=(64, 64))))
+    assert learned > bc_return_on_the_mix + 10.0, (learned, bc_return_on_the_mix)
 
 
 @pytest.mark.parametrize("name", CRITICS)
