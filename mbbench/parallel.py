@@ -35,6 +35,10 @@ T = TypeVar("T")
 BACKENDS = ("loky", "ray")
 #: Exit code of a worker stopped by the memory watchdog.
 MEMORY_EXIT_CODE = 86
+#: How often a run waiting on its workers checks that they all live, and how long loky gets to
+#: notice a worker's exit itself before the pool is treated as broken (seconds).
+_POLL_S = 5.0
+_GRACE_S = 10.0
 _SIGNAL_NAMES = {9: "SIGKILL", 11: "SIGSEGV", 6: "SIGABRT", 15: "SIGTERM", 7: "SIGBUS"}
 
 
@@ -139,7 +143,14 @@ def _pool_pass(func, queue: list, workers: int, max_memory_gb: float | None) -> 
                 in_flight[executor.submit(func, job)] = job
             if not in_flight:
                 break
-            done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
+            done, _ = wait(in_flight, timeout=_POLL_S, return_when=FIRST_COMPLETED)
+            if not done:
+                code = _unnoticed_exit(executor, in_flight)
+                if code is not None:  # loky missed a worker's exit: the pool is broken
+                    executor.shutdown(wait=False, kill_workers=True)
+                    for job in in_flight.values():
+                        yield _Broken(job, describe_exit(code, max_memory_gb))
+                    return
             for future in done:
                 job = in_flight.pop(future)
                 try:
@@ -162,17 +173,46 @@ def describe_crash(exc: BaseException, max_memory_gb: float | None = None) -> st
     """A one-line reason from loky's error (which names the workers' exit codes)."""
     text = str(exc)
     if str(MEMORY_EXIT_CODE) in re.findall(r"EXIT\((\d+)\)", text):
-        return _MEMORY_STOP.format(max_memory_gb)
+        return describe_exit(MEMORY_EXIT_CODE, max_memory_gb)
     signals = [int(s) for s in re.findall(r"\(-(\d+)\)", text)]
     if signals:
-        number = signals[0]
+        return describe_exit(-signals[0], max_memory_gb)
+    codes = re.findall(r"EXIT\((-?\d+)\)", text)
+    if codes:
+        return describe_exit(int(codes[0]), max_memory_gb)
+    return f"worker process died before returning ({type(exc).__name__})"
+
+
+def describe_exit(code: int, max_memory_gb: float | None = None) -> str:
+    """A one-line reason from a worker's exit code (negative: the signal that killed it)."""
+    if code == MEMORY_EXIT_CODE:
+        return _MEMORY_STOP.format(max_memory_gb)
+    if code < 0:
+        number = -code
         name = _SIGNAL_NAMES.get(number, f"signal {number}")
         hint = ", probably out of memory (the OS's OOM killer)" if number == 9 else ""
         return f"worker killed by signal {number} ({name}){hint}; peak RSS unknown"
-    codes = re.findall(r"EXIT\((-?\d+)\)", text)
-    if codes:
-        return f"worker exited with code {codes[0]} before returning"
-    return f"worker process died before returning ({type(exc).__name__})"
+    return f"worker exited with code {code} before returning"
+
+
+def _unnoticed_exit(executor, in_flight: dict) -> int | None:
+    """The exit code of a worker that has died (a non-zero code: an idle worker's timeout exit
+    is 0) while jobs are in flight, and that loky has still not taken out of its pool
+    ``_GRACE_S`` later: its manager thread can miss a worker's exit, and the run would then wait
+    forever. None while every worker lives or loky may still notice."""
+    def dead() -> dict[int, int]:
+        processes = dict(getattr(executor, "_processes", {}))
+        return {pid: p.exitcode for pid, p in processes.items() if p.exitcode not in (None, 0)}
+
+    if not dead():
+        return None
+    deadline = time.monotonic() + _GRACE_S
+    while time.monotonic() < deadline:
+        if any(future.done() for future in in_flight):
+            return None
+        time.sleep(0.1)
+    codes = dead()
+    return next(iter(codes.values())) if codes else None
 
 
 def memory_stop_limit(reason: str | None) -> float | None:

@@ -156,3 +156,30 @@ def test_a_terminated_run_leaves_no_worker_behind(tmp_path):
     alive = [pid for pid in workers if Path(f"/proc/{pid}").exists()
              and "zombie" not in Path(f"/proc/{pid}/status").read_text().lower()]
     assert not alive, f"workers {alive} outlived the run"
+
+
+
+def test_a_worker_exit_loky_misses_is_found_after_a_grace_period(monkeypatch):
+    """Loky's manager thread once missed a stopped worker's exit and the run waited forever;
+    the runner's own check finds a dead worker loky has not taken out of its pool."""
+    from types import SimpleNamespace
+
+    import mbbench.parallel as parallel
+
+    monkeypatch.setattr(parallel, "_GRACE_S", 0.3)
+
+    def pool(*codes):
+        return SimpleNamespace(_processes={pid: SimpleNamespace(exitcode=code)
+                                           for pid, code in enumerate(codes)})
+
+    class Future:
+        def __init__(self, done: bool):
+            self.done = lambda: done
+
+    pending = {Future(done=False): "job"}
+    assert parallel._unnoticed_exit(pool(None, MEMORY_EXIT_CODE), pending) == MEMORY_EXIT_CODE
+    assert memory_stop_limit(parallel.describe_exit(MEMORY_EXIT_CODE, 1.0)) == 1.0
+    assert parallel._unnoticed_exit(pool(None, None), pending) is None  # all alive
+    assert parallel._unnoticed_exit(pool(0, None), pending) is None  # an idle worker's exit
+    finished = {Future(done=True): "job"}
+    assert parallel._unnoticed_exit(pool(-9), finished) is None  # loky reported it after all
