@@ -26,7 +26,6 @@ its seeds). Lift's goal orientation is not controlled: the grasp carries the cub
 from __future__ import annotations
 
 import itertools
-import json
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
@@ -234,13 +233,3 @@ class CubeController:
             torques[row] = gravity + np.einsum("fij,fi->j", jac, force[row])
         torques = np.clip(torques, -TORQUE_LIMIT, TORQUE_LIMIT)
         return torques[0] if single else torques
-
-
-def load_controller(path: str | Path, task_env) -> CubeController:
-    """The controller of a zoo parameter file, for the env (a TriFingerCubeEnv) it runs in."""
-    params = read_params(path)
-    return CubeController(params, task_env.layout, lift_task=task_env.sim.difficulty == 4)
-
-
-def params_json(params: ControllerParams) -> str:
-    return json.dumps(asdict(params), sort_keys=True)
