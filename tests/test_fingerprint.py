@@ -80,6 +80,20 @@ def test_a_dropped_behaviour_or_other_episode_counts_are_named(published):
     assert {f.statistic for f in fewer} == {"episodes"} and len(fewer) == 4
 
 
+
+def test_a_label_too_small_to_bootstrap_is_judged_by_its_count_alone():
+    """Three episodes that share a value give a bootstrap standard error of 0, so any other
+    value would be infinitely many errors away: such a label's statistics are not judged, and
+    measuring a tolerance skips halves that small."""
+    small = {0: (0.6, 0.2), 1: (0.2, 0.2)}
+    a = fp.fingerprint(build(5, small, episodes=fp.MIN_JUDGED - 1))
+    b = fp.fingerprint(build(6, {0: (0.6, 0.2), 1: (-0.6, 0.2)}, episodes=fp.MIN_JUDGED - 1))
+    assert fp.compare(a, b, tolerance=3.0) == []
+    tiny = build(7, small, episodes=2 * fp.MIN_JUDGED - 1)  # halves of 9 episodes
+    assert fp.z_scores(*[fp.fingerprint(tiny)] * 2)  # the whole labels are judged
+    with pytest.raises(MbbenchError, match="no label"):
+        fp.measure_tolerance(tiny, splits=2)
+
 @pytest.mark.slow
 def test_verify_judges_other_bytes_by_the_fingerprint_and_says_when_there_is_none(
         published, tmp_path, monkeypatch):

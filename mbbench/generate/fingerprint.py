@@ -32,6 +32,10 @@ from mbbench.errors import MbbenchError
 FORMAT = 1
 #: Bootstrap resamples behind every standard error.
 BOOTSTRAP = 200
+#: Fewest episodes of a label whose statistics are judged. A bootstrap over fewer is no
+#: estimate of a standard error (three episodes that share a value give an error of 0), so a
+#: smaller label is judged by its episode count alone.
+MIN_JUDGED = 10
 _SEED = 20_240_717  # fixed: a fingerprint is a function of the bytes alone
 _QUARTILES = (0.25, 0.5, 0.75)
 TOLERANCES_FILE = Path(__file__).resolve().parents[2] / "zoo" / "fingerprint-tolerances.json"
@@ -142,9 +146,12 @@ class Finding:
 
 
 def z_scores(a: dict[str, Any], b: dict[str, Any]) -> list[tuple[str, str, float, float, float]]:
-    """(label, statistic[index], a's value, b's value, z) for every statistic both share."""
+    """(label, statistic[index], a's value, b's value, z) for every statistic both share, of
+    the labels with at least ``MIN_JUDGED`` episodes on both sides."""
     out = []
     for label in sorted(set(a["labels"]) & set(b["labels"]), key=int):
+        if min(a["labels"][label]["episodes"], b["labels"][label]["episodes"]) < MIN_JUDGED:
+            continue
         sa, sb = a["labels"][label]["statistics"], b["labels"][label]["statistics"]
         for name in sorted(set(sa) & set(sb)):
             va, ea = (np.atleast_1d(np.asarray(x, dtype=np.float64)) for x in sa[name])
@@ -166,7 +173,7 @@ def compare(published: dict[str, Any], rebuilt: dict[str, Any], tolerance: float
             ) -> list[Finding]:
     """Everything in which ``rebuilt`` is not ``published``'s dataset: labels or episode counts
     that differ, another tier verdict, and each statistic more than ``tolerance`` standard
-    errors away. Empty: equivalent."""
+    errors away (labels of ``MIN_JUDGED`` episodes or more). Empty: equivalent."""
     check_format(published, "the published fingerprint")
     check_format(rebuilt, "the rebuild's fingerprint")
     findings = []
@@ -208,7 +215,11 @@ def measure_tolerance(data: Trajectories, splits: int = 50, seed: int = 0) -> di
         second = np.setdiff1d(np.arange(data.n_episodes), first)
         a = _of_episodes(sums, labels, np.sort(first), {})
         b = _of_episodes(sums, labels, second, {})
-        largest.append(max(z for *_, z in z_scores(a, b) if np.isfinite(z)))
+        judged = [z for *_, z in z_scores(a, b) if np.isfinite(z)]
+        if not judged:
+            raise MbbenchError(f"no label has {2 * MIN_JUDGED} episodes or more, so no half "
+                               "is large enough to measure a tolerance on")
+        largest.append(max(judged))
     return {"max_z": float(np.max(largest)), "median_max_z": float(np.median(largest)),
             "splits": splits, "episodes": int(data.n_episodes)}
 
