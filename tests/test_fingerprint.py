@@ -80,7 +80,6 @@ def test_a_dropped_behaviour_or_other_episode_counts_are_named(published):
     assert {f.statistic for f in fewer} == {"episodes"} and len(fewer) == 4
 
 
-
 def test_a_label_too_small_to_bootstrap_is_judged_by_its_count_alone():
     """Three episodes that share a value give a bootstrap standard error of 0, so any other
     value would be infinitely many errors away: such a label's statistics are not judged, and
