@@ -9,7 +9,11 @@ clusters' policies (one Gaussian behaviour-cloning policy per cluster,
 3. **Merge.** The *held-out divergence* of two clusters: fresh policies learn from a random
    half of each cluster's trajectories; on the other half, the median over i's held-out
    trajectories of how much better i's policy explains them than j's (mean log-density per
-   step and action dimension), taken the smaller way round. Clusters closer than their *line*
+   step and action dimension), taken the smaller way round. It is judged on the states both
+   clusters cover: every step is weighted by the overlap of the two clusters' state densities
+   there (:mod:`mbbench.methods.blocks.state_support`), so one behaviour whose episodes end
+   in two regions of the state space does not count as two because each half's policy
+   extrapolates badly to the other's states. Clusters closer than their *line*
    join (average linkage of divergence / line, cut at 1). A cluster under ``split_min / 2``
    trajectories never merges: its policy is too poor to judge by.
 4. **Split.** Every cluster of at least ``2 * split_min`` trajectories is cut in two by a
@@ -44,8 +48,11 @@ from mbbench.data import Trajectories
 from mbbench.features import taat
 from mbbench.methods.blocks.cluster_policies import ClusterPolicies, StepSample
 from mbbench.methods.blocks.kmeans import single_thread_kmeans
+from mbbench.methods.blocks.state_support import StateSupport, overlap_weight
 
 _NEVER = 1e6  # a divergence no merge threshold reaches
+_COVERED = 2.0  # a held-out trajectory's overlap with another cluster, in steps, to count
+_FEW_COVERED = 3  # covered trajectories, at least, to judge a pair by its overlap alone
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -65,6 +72,7 @@ class RefineSettings:
     split_divergence: float
     merge_divergence: float
     relative_divergence: float
+    support_weighted: bool
 
 
 @dataclass
@@ -223,18 +231,29 @@ class Refinement:
         ``siblings_only`` (the parent of each unit) only units of one parent are compared
         (a split's two halves), and the other pairs are +inf."""
         test = self.rng.random(units.size) < 0.5
+        learners = np.where(test, -1, units)
         policies = self._policies(n_units)
-        policies.fit(np.where(test, -1, units), self.settings.test_steps,
-                     self.settings.batch_size, self.generator)
+        policies.fit(learners, self.settings.test_steps, self.settings.batch_size,
+                     self.generator)
+        support = None
+        if self.settings.support_weighted:
+            support = StateSupport(n_units, self.sample, self.settings.hidden, self.generator,
+                                   self.settings.learning_rate)
+            support.fit(learners, self.settings.test_steps, self.settings.batch_size,
+                        self.generator)
         read = np.broadcast_to(test[:, None], (units.size, n_units))
         if siblings_only is not None:
             read = read & (siblings_only[None, :] == siblings_only[units][:, None])
-        fit = policies.trajectory_fit(read) / self.sample.actions.shape[1]
+        per_row = policies.row_log_density(read) / self.sample.actions.shape[1]
+        owner = self.sample.owner
         gap = np.zeros((n_units, n_units))
         for unit in range(n_units):
-            held = test & (units == unit)
-            if held.any():
-                gap[unit] = np.median(fit[held, unit][:, None] - fit[held], axis=0)
+            rows = np.flatnonzero(test[owner] & (units[owner] == unit))
+            if rows.size:
+                better = per_row[rows, unit][:, None] - per_row[rows]  # NaN: not read
+                weight = (np.ones_like(better) if support is None else
+                          overlap_weight(support.log_odds(rows), np.full(rows.size, unit)))
+                gap[unit] = _supported_gap(better, weight, owner[rows], support is not None)
         divergence = np.minimum(gap, gap.T)
         np.fill_diagonal(divergence, 0.0)
         return divergence
@@ -272,6 +291,35 @@ def pair_lines(divergence: np.ndarray, small: np.ndarray, settings: RefineSettin
         if np.isfinite(scale):
             lines[i, j] = lines[j, i] = two_behaviour_line(scale, settings)
     return lines
+
+
+def _supported_gap(better: np.ndarray, weight: np.ndarray, owner: np.ndarray,
+                   by_overlap: bool = True) -> np.ndarray:
+    """[U] how much better a unit's policy explains its held-out trajectories than every
+    other unit's: per trajectory the overlap-weighted mean of ``better`` ([R, U], its rows'
+    log-density advantage, NaN where not read: +inf), then the median over the trajectories
+    weighted by their overlap. Only trajectories with at least ``_COVERED`` steps' worth of
+    overlap count; with fewer than ``_FEW_COVERED`` of them, the plain median of the
+    unweighted means (two clusters that share no states are judged as before), which is
+    also the whole test when not ``by_overlap``."""
+    starts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
+    lengths = np.diff(np.r_[starts, owner.size])[:, None]
+    plain = np.add.reduceat(better, starts, axis=0) / lengths
+    cover = np.add.reduceat(weight, starts, axis=0)
+    weighted = np.add.reduceat(weight * better, starts, axis=0) / cover
+    out = np.median(plain, axis=0)
+    for other in range(better.shape[1] if by_overlap else 0):  # a handful of clusters
+        covered = cover[:, other] >= _COVERED
+        if covered.sum() >= _FEW_COVERED and np.isfinite(out[other]):
+            out[other] = _weighted_median(weighted[covered, other], cover[covered, other])
+    return np.where(np.isnan(out), np.inf, out)
+
+
+def _weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
+    """The value where the weights sorted by value reach half their total."""
+    order = np.argsort(values)
+    cumulative = np.cumsum(weights[order])
+    return float(values[order][np.searchsorted(cumulative, cumulative[-1] / 2)])
 
 
 def _unit_parents(units: np.ndarray, parent: np.ndarray) -> np.ndarray:

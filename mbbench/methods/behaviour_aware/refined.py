@@ -15,7 +15,7 @@ from mbbench.atomic import write_json_atomic
 from mbbench.methods.behaviour_aware.config import BehaviourAwareConfig
 from mbbench.methods.behaviour_aware.method import BehaviourAware
 from mbbench.methods.behaviour_aware.refine import Refinement, RefineSettings
-from mbbench.methods.constraints import POSITIVE_INT, Interval
+from mbbench.methods.constraints import POSITIVE_INT, Interval, OfType
 
 
 @dataclass
@@ -60,6 +60,11 @@ class BehaviourAwareRefined(BehaviourAware):
     split_divergence : float
         The line where there is no other cluster to take a scale from (a split of the only
         cluster).
+    support_weighted : bool
+        Judge two clusters on the states both cover: each held-out step weighted by the
+        overlap of the two clusters' state densities (a state classifier's odds), so that one
+        behaviour whose episodes end in two regions of the state space stays one. False: the
+        unweighted test of the board's rows made before it (docs/refinement.md).
     """
 
     name = "behaviour-aware-refined"
@@ -78,6 +83,7 @@ class BehaviourAwareRefined(BehaviourAware):
     split_divergence: float = 0.12
     merge_divergence: float = 0.04
     relative_divergence: float = 0.3
+    support_weighted: bool = True
 
     parameter_constraints: ClassVar[dict] = {
         **BehaviourAwareConfig.parameter_constraints,
@@ -95,6 +101,7 @@ class BehaviourAwareRefined(BehaviourAware):
         "split_divergence": [Interval(float, 0, closed="neither")],
         "merge_divergence": [Interval(float, 0, closed="neither")],
         "relative_divergence": [Interval(float, 0, closed="neither")],
+        "support_weighted": [OfType(bool)],
     }
 
     def fit_predict(self, data, n_clusters=None, seed=0):
@@ -124,4 +131,5 @@ class BehaviourAwareRefined(BehaviourAware):
             min_cluster=max(self.min_cluster, int(np.ceil(self.min_cluster_share * n_episodes))),
             split_min=self.split_min, split_divergence=self.split_divergence,
             merge_divergence=self.merge_divergence,
-            relative_divergence=self.relative_divergence)
+            relative_divergence=self.relative_divergence,
+            support_weighted=self.support_weighted)

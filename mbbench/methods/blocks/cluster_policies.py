@@ -88,44 +88,74 @@ class ClusterPolicies:
             generator: torch.Generator) -> None:
         """``steps`` Adam steps; member m learns from the rows of the trajectories assigned to
         it (-1: none). Every step draws ``batch_size`` rows per member."""
-        member = member_of_trajectory[self.sample.owner]
-        kept = np.flatnonzero(member >= 0)
-        order = torch.from_numpy(kept[np.argsort(member[kept], kind="stable")])
-        counts = torch.from_numpy(np.bincount(member[kept], minlength=self.n_members))
-        offsets = torch.cumsum(counts, 0) - counts
+        draws = MemberRows.of(member_of_trajectory[self.sample.owner], self.n_members)
         for _ in range(steps):
-            draw = (torch.rand(self.n_members, batch_size, generator=generator)
-                    * counts[:, None]).long()
-            rows = order[(offsets[:, None] + draw).clamp(max=max(len(order) - 1, 0))]
+            rows = draws.draw(batch_size, generator)
             log_prob = self._log_prob(self.sample.states[rows], self.sample.actions[rows])
-            loss = -(log_prob.mean(1) * (counts > 0)).sum()  # a member with no data idles
+            loss = -(log_prob.mean(1) * draws.present).sum()  # a member with no data idles
             self.optimiser.zero_grad(set_to_none=True)
             loss.backward()
             self.optimiser.step()
 
     @torch.no_grad()
-    def trajectory_fit(self, allowed: np.ndarray | None = None, chunk: int = 32_768
-                       ) -> np.ndarray:
-        """[E, M] mean log-density of every trajectory's sampled actions under every policy;
-        with ``allowed`` ([E, M] bool) only where allowed (-inf elsewhere), member by member,
-        so a split proposal or a held-out test pays for the scores it reads, not for all."""
+    def row_log_density(self, allowed: np.ndarray | None = None, chunk: int = 32_768
+                        ) -> np.ndarray:
+        """[R, M] log-density of every sampled row's action under every policy; with
+        ``allowed`` ([E, M] bool) only for the rows of allowed trajectories (NaN elsewhere),
+        member by member, so a split proposal or a held-out test pays for the scores it
+        reads, not for all."""
         states, actions = self.sample.states, self.sample.actions
         if allowed is None:
             parts = [self._log_prob(states[i:i + chunk], actions[i:i + chunk]).T
                      for i in range(0, states.shape[0], chunk)]
-            return self.sample.trajectory_means(torch.cat(parts).numpy().astype(np.float64))
-        fit = np.full(allowed.shape, -np.inf)
-        lengths = np.diff(self.sample.starts)
+            return torch.cat(parts).numpy().astype(np.float64)
+        out = np.full((states.shape[0], self.n_members), np.nan)
         row_allowed = allowed[self.sample.owner]
         for m in np.flatnonzero(allowed.any(axis=0)):
-            rows = torch.from_numpy(np.flatnonzero(row_allowed[:, m]))
-            per_row = _gaussian_log_density(actions[rows], self.mean.member(m, states[rows]),
-                                            self.log_std[m])
-            sums = np.bincount(self.sample.owner[rows.numpy()],
-                               weights=per_row.numpy().astype(np.float64),
-                               minlength=allowed.shape[0])
-            fit[allowed[:, m], m] = sums[allowed[:, m]] / lengths[allowed[:, m]]
-        return fit
+            rows = np.flatnonzero(row_allowed[:, m])
+            index = torch.from_numpy(rows)
+            out[rows, m] = _gaussian_log_density(
+                actions[index], self.mean.member(m, states[index]), self.log_std[m]).numpy()
+        return out
+
+    def trajectory_fit(self, allowed: np.ndarray | None = None) -> np.ndarray:
+        """[E, M] mean log-density of every trajectory's sampled actions under every policy;
+        with ``allowed`` ([E, M] bool) only where allowed (-inf elsewhere)."""
+        if allowed is None:
+            return self.sample.trajectory_means(self.row_log_density())
+        per_row = np.nan_to_num(self.row_log_density(allowed), nan=0.0)
+        return np.where(allowed, self.sample.trajectory_means(per_row), -np.inf)
+
+
+@dataclass(frozen=True)
+class MemberRows:
+    """Balanced draws: the same number of rows for every member, each from its own rows.
+    Shared by the cluster policies and the state-support classifier, which learn from the
+    same assignment of rows to members."""
+
+    order: torch.Tensor  # the assigned rows, grouped by member
+    counts: torch.Tensor  # [M] rows of each member
+    offsets: torch.Tensor  # [M] where each member's rows start in ``order``
+
+    @classmethod
+    def of(cls, member_of_row: np.ndarray, n_members: int) -> MemberRows:
+        """``member_of_row`` -1: a row no member learns from."""
+        kept = np.flatnonzero(member_of_row >= 0)
+        order = torch.from_numpy(kept[np.argsort(member_of_row[kept], kind="stable")])
+        counts = torch.from_numpy(np.bincount(member_of_row[kept], minlength=n_members))
+        return cls(order, counts, torch.cumsum(counts, 0) - counts)
+
+    @property
+    def present(self) -> torch.Tensor:
+        """[M] bool: the members with rows to learn from."""
+        return self.counts > 0
+
+    def draw(self, batch_size: int, generator: torch.Generator) -> torch.Tensor:
+        """[M, batch_size] row indices, uniform within each member's rows (a member with none
+        gets arbitrary rows; mask it with :attr:`present`)."""
+        draw = (torch.rand(self.counts.numel(), batch_size, generator=generator)
+                * self.counts[:, None]).long()
+        return self.order[(self.offsets[:, None] + draw).clamp(max=max(len(self.order) - 1, 0))]
 
 
 def _gaussian_log_density(actions: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor
