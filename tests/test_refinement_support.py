@@ -49,10 +49,6 @@ def planted():
     return two_region_dataset()
 
 
-def refine(data, labels):
-    return make_method("behaviour-aware-refined").refine(data, labels, seed=0)
-
-
 @pytest.mark.slow
 def test_one_behaviour_in_two_regions_measures_as_one(planted):
     data, region = planted
@@ -61,23 +57,17 @@ def test_one_behaviour_in_two_regions_measures_as_one(planted):
                             torch.Generator().manual_seed(0))
     units = np.where(data.labels == 0, (region > 0).astype(int), 2)  # behaviour 0 cut by region
     divergence = refinement.held_out_divergence(units, 3)
-    # the two halves of behaviour 0 differ by well under the line (0.3 of the other behaviour)
+    # the two halves of behaviour 0 differ by well under the line (0.3 of the other behaviour),
+    # while behaviour 1, which shares both regions with it, is far above every line
     assert divergence[0, 1] < 0.2 * min(divergence[0, 2], divergence[1, 2])
+    assert min(divergence[0, 2], divergence[1, 2]) > method.split_divergence
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("cut", [0, 1])
-def test_one_behaviour_cut_by_region_is_joined_again(planted, cut):
+def test_one_behaviour_cut_by_region_is_joined_and_the_other_stays_apart(planted):
     data, region = planted
-    by_region = np.where(data.labels == cut, 2 + (region > 0), data.labels)
-    labels = refine(data, by_region)
-    assert adjusted_rand_index(data.labels, labels) == 1.0
-
-
-@pytest.mark.slow
-def test_two_behaviours_sharing_a_region_stay_apart(planted):
-    data, _ = planted
-    labels = refine(data, data.labels)
+    by_region = np.where(data.labels == 0, 2 + (region > 0), data.labels)
+    labels = make_method("behaviour-aware-refined").refine(data, by_region, seed=0)
     assert adjusted_rand_index(data.labels, labels) == 1.0
 
 

@@ -19,7 +19,8 @@ clusters' policies (one Gaussian behaviour-cloning policy per cluster,
 4. **Split.** Every cluster of at least ``2 * split_min`` trajectories is cut in two by a
    2-means of its TAATs, then a Policy-Guided 2-means inside it; a half under ``split_min``
    withdraws the proposal. A split stands where the halves' held-out divergence reaches the
-   line.
+   line. A cluster whose split an earlier round rejected is not proposed again while its
+   members stay the same.
 
 **The line** between one behaviour and two is relative (:func:`two_behaviour_line`):
 ``relative_divergence`` of the divergence to the nearest *other* cluster, never under
@@ -89,6 +90,7 @@ class Refinement:
         self.sample = StepSample.of(self.data, self.settings.steps_per_trajectory, self.rng)
         self.taat = taat(self.data)
         self.nearest = np.full(1, np.inf)  # set by every merge, read by the split after it
+        self.kept_whole: set[bytes] = set()  # member sets whose split a round rejected
 
     def run(self, labels: np.ndarray) -> np.ndarray:
         """Refined labels 0..K-1 for every trajectory, from the extraction's ``labels``."""
@@ -153,7 +155,10 @@ class Refinement:
         units = 2 * labels
         for c in np.flatnonzero(sizes >= 2 * self.settings.split_min):
             members = np.flatnonzero(labels == c)
-            units[members] += self._two_way_taat(members)
+            if members.tobytes() not in self.kept_whole:  # else judged whole already
+                units[members] += self._two_way_taat(members)
+        if np.array_equal(units, 2 * labels):  # nothing to propose: no reassignment to pay
+            return labels.copy(), np.arange(k)
         present = np.bincount(units, minlength=2 * k) > 0
         allowed = (np.arange(2 * k) // 2 == labels[:, None]) & present
         units, _ = self.reassign(units, allowed, (policies, kept[np.arange(2 * k) // 2]))
@@ -221,6 +226,8 @@ class Refinement:
                 if keep:
                     cluster[halves[1]] = next_cluster
                     next_cluster += 1
+                else:
+                    self.kept_whole.add(np.flatnonzero(parent[units] == p).tobytes())
         self.log.append({"step": "split", "decisions": decisions})
         return _compact(cluster[units])
 

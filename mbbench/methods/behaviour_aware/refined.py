@@ -64,7 +64,7 @@ class BehaviourAwareRefined(BehaviourAware):
         Judge two clusters on the states both cover: each held-out step weighted by the
         overlap of the two clusters' state densities (a state classifier's odds), so that one
         behaviour whose episodes end in two regions of the state space stays one. False: the
-        unweighted test of the board's rows made before it (docs/refinement.md).
+        unweighted test, with which the board's earlier rows were made (docs/refinement.md).
     """
 
     name = "behaviour-aware-refined"
