@@ -108,11 +108,11 @@ def _cmd_methods(args: argparse.Namespace) -> None:
         print(f"{cls.name}  [{'given-k' if cls.needs_k else 'estimates-k'}]")
         print(inspect.getdoc(cls) or "(no docstring)")
         section = "Parameters\n----------"
-        if section not in (inspect.getdoc(cls) or ""):  # documented on a base or its config
-            base = next((b for b in cls.__mro__[1:] if section in (inspect.getdoc(b) or "")),
-                        None)
-            if base is not None:
-                print(f"\n{base.__name__}:\n{inspect.getdoc(base)}")
+        if section not in (inspect.getdoc(cls) or ""):  # documented on its bases or configs
+            for base in cls.__mro__[1:]:
+                own = inspect.cleandoc(vars(base).get("__doc__") or "")
+                if section in own:
+                    print(f"\n{base.__name__}:\n{own}")
         print("\ndefaults: " + ", ".join(f"{k}={v!r}" for k, v in cls.param_defaults().items()))
         return
     for row in describe_methods():

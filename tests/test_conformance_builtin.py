@@ -1,6 +1,6 @@
 """Every built-in method passes the conformance suite.
 
-The paper's method and its refinement are checked at a short training setting: the contract
+The paper's method and the refinement's two methods are checked at a short training setting: the contract
 (shapes, determinism, read-only data, tiny datasets, the evaluator) does not depend on how long
 the member networks train, and at the defaults these checks alone took about 4 minutes of the
 suite. Their defaults are exercised by tests/test_behaviour_aware.py and tests/test_refined.py.
@@ -12,10 +12,12 @@ from mbbench.conformance import parametrize_with_checks
 from mbbench.methods.registry import BUILTIN_METHODS, get_method
 
 QUICK_EXTRACTION = {"train_steps": 100, "warm_steps": 30, "n_members": 3}
+QUICK_REFINEMENT = {"refine_rounds": 2, "refine_pg_rounds": 2, "refine_steps": 50,
+                    "refine_test_steps": 100}
 QUICK = {
     "behaviour-aware": QUICK_EXTRACTION,
-    "behaviour-aware-refined": {**QUICK_EXTRACTION, "refine_rounds": 2, "refine_pg_rounds": 2,
-                                "refine_steps": 50, "refine_test_steps": 100},
+    "behaviour-aware-refined": {**QUICK_EXTRACTION, **QUICK_REFINEMENT},
+    "pg-kmeans-refined": QUICK_REFINEMENT,
 }
 
 

@@ -86,7 +86,7 @@ def test_the_line_between_one_and_two_behaviours_scales_with_the_dataset():
     """0.15 apart is one behaviour where the others are 1.0 away (Pen, Hammer: a behaviour
     whose episodes fill two parts of the state space), two where they are 0.2 away (Hopper
     noisy); under the floor always one; with no third cluster only the floor applies."""
-    from mbbench.methods.behaviour_aware.refine import pair_lines, two_behaviour_line
+    from mbbench.methods.blocks.refinement import pair_lines, two_behaviour_line
 
     settings = make_method("behaviour-aware-refined").settings(600)
     assert two_behaviour_line(1.0, settings) == pytest.approx(0.3)

@@ -14,7 +14,7 @@ import torch
 
 from mbbench.data import Trajectories
 from mbbench.methods import make_method
-from mbbench.methods.behaviour_aware.refine import Refinement
+from mbbench.methods.blocks.refinement import Refinement
 from mbbench.methods.blocks.state_support import overlap_weight
 from mbbench.metrics import adjusted_rand_index
 

@@ -33,6 +33,7 @@ BUILTIN_METHODS = {
     "dbscan-taat": "mbbench.baselines.dbscan:DBSCANTAAT",
     "gmm-bic-taat": "mbbench.baselines.gmm_bic:GMMBICTAAT",
     "hdbscan-taat": "mbbench.baselines.hdbscan_taat:HDBSCANTAAT",
+    "pg-kmeans-refined": "mbbench.methods.pg_kmeans_refined:PGKMeansRefined",
     "behaviour-aware": "mbbench.methods.behaviour_aware.method:BehaviourAware",
     "behaviour-aware-refined": "mbbench.methods.behaviour_aware.refined:BehaviourAwareRefined",
 }

@@ -1,7 +1,7 @@
 """One Gaussian behaviour-cloning policy per cluster, all trained as one batched network.
 
 Shared by pg-kmeans (:mod:`mbbench.baselines.pg_kmeans`) and the refinement of
-behaviour-aware (:mod:`mbbench.methods.behaviour_aware.refine`): both judge a trajectory by how
+behaviour-aware (:mod:`mbbench.methods.blocks.refinement`): both judge a trajectory by how
 likely each cluster's policy makes its actions. States and actions are standardised over the
 dataset; each policy is an MLP mean (:class:`~mbbench.methods.blocks.networks.EnsembleMLP`,
 one member per cluster) with a state-independent log standard deviation per

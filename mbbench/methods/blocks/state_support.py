@@ -1,7 +1,7 @@
 """Where two clusters' states overlap: a state classifier whose odds are a density ratio.
 
 The refinement judges two clusters by how much better each one's policy explains its own
-actions than the other's (:mod:`mbbench.methods.behaviour_aware.refine`). That comparison is
+actions than the other's (:mod:`mbbench.methods.blocks.refinement`). That comparison is
 only fair on states both policies learned from: one behaviour seen in two regions of the state
 space (Ant's episodes that fall early and those that do not) would otherwise count as two,
 because each half's policy extrapolates wildly on the other half's states.

@@ -1,0 +1,129 @@
+"""The refinement's hyperparameters, shared by every method that ends with it
+(``behaviour-aware-refined``, ``pg-kmeans-refined``): the fields, their constraints and the
+call that runs :mod:`.refinement` on a first clustering."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+import torch
+
+from mbbench.atomic import write_json_atomic
+from mbbench.data import Trajectories
+from mbbench.methods.blocks.refinement import Refinement, RefineSettings
+from mbbench.methods.constraints import NONE, POSITIVE_INT, Interval, OfType
+
+
+@dataclass
+class RefinementConfig:
+    """Hyperparameters of the policy refinement (docs/refinement.md).
+
+    Parameters
+    ----------
+    refine_rounds : int
+        Absorb-reassign-split-merge rounds at most; it stops at a round that changes nothing.
+    refine_pg_rounds : int
+        Fit-and-reassign rounds of a Policy-Guided K-means at most.
+    refine_steps : int
+        Adam steps of the cluster policies per fit-and-reassign round.
+    refine_test_steps : int
+        Adam steps of the held-out policies behind a split / merge decision.
+    refine_hidden : int
+        Width of each cluster policy's two hidden layers.
+    refine_batch_size : int
+        Steps drawn from every cluster per Adam step.
+    refine_learning_rate : float
+        Adam step size of the cluster policies.
+    refine_steps_per_trajectory : int
+        Random steps of each trajectory the policies learn from and are judged on (0: all).
+    min_cluster, min_cluster_share : int, float
+        Fewest trajectories of a cluster, as a count and as a share of the dataset's (the
+        larger applies); smaller clusters are dissolved and their trajectories reassigned.
+        The share, 3%, is about half the benchmark's smallest behaviour (1/18 of the
+        imbalanced variant).
+    split_min : int
+        Fewest trajectories of each half of a proposed split.
+    relative_divergence : float
+        Two clusters (or a split's two halves) count as two behaviours when their held-out
+        divergence (nats per step and action dimension) is at least this share of the
+        divergence to the nearest other cluster: the dataset's own scale of "another
+        behaviour" (the measurements behind 0.3: docs/refinement.md).
+    merge_divergence : float
+        The line's floor: clusters closer than this always count as one behaviour.
+    split_divergence : float
+        The line where there is no other cluster to take a scale from (a split of the only
+        cluster).
+    support_weighted : bool
+        Judge two clusters on the states both cover: each held-out step weighted by the
+        overlap of the two clusters' state densities (a state classifier's odds), so that one
+        behaviour whose episodes end in two regions of the state space stays one. False: the
+        unweighted test, with which the board's earlier rows were made (docs/refinement.md).
+    diagnostics : str or None
+        Folder for ``refinement.json``: every round's decisions and their evidence.
+    """
+
+    refine_rounds: int = 4
+    refine_pg_rounds: int = 4
+    refine_steps: int = 150
+    refine_test_steps: int = 400
+    refine_hidden: int = 64
+    refine_batch_size: int = 256
+    refine_learning_rate: float = 1e-3
+    refine_steps_per_trajectory: int = 64
+    min_cluster: int = 5
+    min_cluster_share: float = 0.03
+    split_min: int = 20
+    split_divergence: float = 0.12
+    merge_divergence: float = 0.04
+    relative_divergence: float = 0.3
+    support_weighted: bool = True
+    diagnostics: str | None = None
+
+    parameter_constraints: ClassVar[dict] = {
+        "refine_rounds": POSITIVE_INT,
+        "refine_pg_rounds": POSITIVE_INT,
+        "refine_steps": POSITIVE_INT,
+        "refine_test_steps": POSITIVE_INT,
+        "refine_hidden": POSITIVE_INT,
+        "refine_batch_size": POSITIVE_INT,
+        "refine_learning_rate": [Interval(float, 0, closed="neither")],
+        "refine_steps_per_trajectory": [Interval(int, 0)],
+        "min_cluster": [Interval(int, 2)],
+        "min_cluster_share": [Interval(float, 0, 1)],
+        "split_min": [Interval(int, 2)],
+        "split_divergence": [Interval(float, 0, closed="neither")],
+        "merge_divergence": [Interval(float, 0, closed="neither")],
+        "relative_divergence": [Interval(float, 0, closed="neither")],
+        "support_weighted": [OfType(bool)],
+        "diagnostics": [OfType(str), NONE],
+    }
+
+    def refine(self, data: Trajectories, first: np.ndarray, seed: int = 0) -> np.ndarray:
+        """The refinement alone, from given labels (an extraction's, or any clustering's)."""
+        rng = np.random.default_rng([seed, 1])  # its own stream: the first clustering's is kept
+        generator = torch.Generator().manual_seed(int(rng.integers(2**62)))
+        refinement = Refinement(data, self.settings(data.n_episodes), rng, generator)
+        labels = refinement.run(np.asarray(first, dtype=np.int64))
+        if self.diagnostics:
+            write_json_atomic(Path(self.diagnostics) / "refinement.json",
+                              {"extracted_k": int(np.unique(first).size),
+                               "refined_k": int(np.unique(labels).size),
+                               "decisions": refinement.log})
+        return labels
+
+    def settings(self, n_episodes: int) -> RefineSettings:
+        """The refinement's settings for a dataset of ``n_episodes`` trajectories."""
+        return RefineSettings(
+            rounds=self.refine_rounds, pg_rounds=self.refine_pg_rounds,
+            steps=self.refine_steps, test_steps=self.refine_test_steps,
+            hidden=self.refine_hidden, batch_size=self.refine_batch_size,
+            learning_rate=self.refine_learning_rate,
+            steps_per_trajectory=self.refine_steps_per_trajectory,
+            min_cluster=max(self.min_cluster, int(np.ceil(self.min_cluster_share * n_episodes))),
+            split_min=self.split_min, split_divergence=self.split_divergence,
+            merge_divergence=self.merge_divergence,
+            relative_divergence=self.relative_divergence,
+            support_weighted=self.support_weighted)
