@@ -22,8 +22,8 @@ import numpy as np
 import torch
 
 from mbbench import catalog
-from mbbench.methods.behaviour_aware.refine import Refinement
 from mbbench.methods.behaviour_aware.refined import BehaviourAwareRefined
+from mbbench.methods.blocks.refinement import Refinement
 
 
 @dataclass

@@ -1,9 +1,9 @@
 """Every built-in method passes the conformance suite.
 
-The paper's method and the refinement's two methods are checked at a short training setting: the contract
-(shapes, determinism, read-only data, tiny datasets, the evaluator) does not depend on how long
-the member networks train, and at the defaults these checks alone took about 4 minutes of the
-suite. Their defaults are exercised by tests/test_behaviour_aware.py and tests/test_refined.py.
+The paper's method and the two methods that end with the refinement are checked at a short
+training setting: the contract (shapes, determinism, read-only data, tiny datasets, the
+evaluator) does not depend on how long the member networks train, and at the defaults these
+checks alone took about 4 minutes of the suite. Their defaults are exercised by tests/test_behaviour_aware.py and tests/test_refined.py.
 """
 
 import pytest
