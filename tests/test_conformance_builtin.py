@@ -3,7 +3,8 @@
 The paper's method and the two methods that end with the refinement are checked at a short
 training setting: the contract (shapes, determinism, read-only data, tiny datasets, the
 evaluator) does not depend on how long the member networks train, and at the defaults these
-checks alone took about 4 minutes of the suite. Their defaults are exercised by tests/test_behaviour_aware.py and tests/test_refined.py.
+checks alone took about 4 minutes of the suite. Their defaults are exercised by
+tests/test_behaviour_aware.py, tests/test_refined.py and tests/test_pg_kmeans_refined.py.
 """
 
 import pytest
