@@ -10,6 +10,8 @@
 4. behaviour-aware-refined: the same extraction plus the refinement; the refinement alone,
    timed on the extraction's labels, as a share of behaviour-aware's time in the same run
    (target: <= 50%), and the whole method's peak memory (target: < 4 GB extra on Humanoid).
+5. pg-kmeans-refined (estimates K), as a ratio to behaviour-aware's time in the same run
+   (target: <= 0.5x).
 
 Run: python perf/bench_behaviour_aware.py [--episodes-per-behaviour 1000] [--skip-off]
      [--dataset ID]   (a local dataset instead of the toy, e.g. mbbench/humanoid/standard-mixed-v0)
@@ -76,6 +78,10 @@ def bench_full(data, skip_off: bool) -> None:
     print(f"  behaviour-aware-refined   ARI {row.ari:.3f}  K {row.k_estimated}  "
           f"{row.time_s:7.1f} s (refinement alone +{added:.1f} s = "
           f"{added / reference.time_s:.0%} of behaviour-aware)  "
+          f"peak +{row.peak_memory_mb:.0f} MB")
+    row = evaluate("pg-kmeans-refined", data)
+    print(f"  pg-kmeans-refined         ARI {row.ari:.3f}  K {row.k_estimated}  "
+          f"{row.time_s:7.1f} s ({row.time_s / reference.time_s:.2f}x behaviour-aware)  "
           f"peak +{row.peak_memory_mb:.0f} MB")
 
 
