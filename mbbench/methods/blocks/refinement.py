@@ -58,7 +58,7 @@ _FEW_COVERED = 3  # covered trajectories, at least, to judge a pair by its overl
 
 @dataclass(frozen=True, kw_only=True)
 class RefineSettings:
-    """The refinement's hyperparameters (documented on ``BehaviourAwareRefined``)."""
+    """The refinement's hyperparameters (documented on ``RefinementConfig``)."""
 
     rounds: int
     pg_rounds: int
@@ -258,9 +258,9 @@ class Refinement:
             rows = np.flatnonzero(test[owner] & (units[owner] == unit))
             if rows.size:
                 better = per_row[rows, unit][:, None] - per_row[rows]  # NaN: not read
-                weight = (np.ones_like(better) if support is None else
+                weight = (None if support is None else
                           overlap_weight(support.log_odds(rows), np.full(rows.size, unit)))
-                gap[unit] = _supported_gap(better, weight, owner[rows], support is not None)
+                gap[unit] = _supported_gap(better, weight, owner[rows])
         divergence = np.minimum(gap, gap.T)
         np.fill_diagonal(divergence, 0.0)
         return divergence
@@ -300,25 +300,26 @@ def pair_lines(divergence: np.ndarray, small: np.ndarray, settings: RefineSettin
     return lines
 
 
-def _supported_gap(better: np.ndarray, weight: np.ndarray, owner: np.ndarray,
-                   by_overlap: bool = True) -> np.ndarray:
+def _supported_gap(better: np.ndarray, weight: np.ndarray | None, owner: np.ndarray
+                   ) -> np.ndarray:
     """[U] how much better a unit's policy explains its held-out trajectories than every
     other unit's: per trajectory the overlap-weighted mean of ``better`` ([R, U], its rows'
     log-density advantage, NaN where not read: +inf), then the median over the trajectories
     weighted by their overlap. Only trajectories with at least ``_COVERED`` steps' worth of
     overlap count; with fewer than ``_FEW_COVERED`` of them, the plain median of the
     unweighted means (two clusters that share no states are judged as before), which is
-    also the whole test when not ``by_overlap``."""
+    also the whole test without a ``weight``."""
     starts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
     lengths = np.diff(np.r_[starts, owner.size])[:, None]
     plain = np.add.reduceat(better, starts, axis=0) / lengths
-    cover = np.add.reduceat(weight, starts, axis=0)
-    weighted = np.add.reduceat(weight * better, starts, axis=0) / cover
     out = np.median(plain, axis=0)
-    for other in range(better.shape[1] if by_overlap else 0):  # a handful of clusters
-        covered = cover[:, other] >= _COVERED
-        if covered.sum() >= _FEW_COVERED and np.isfinite(out[other]):
-            out[other] = _weighted_median(weighted[covered, other], cover[covered, other])
+    if weight is not None:
+        cover = np.add.reduceat(weight, starts, axis=0)
+        weighted = np.add.reduceat(weight * better, starts, axis=0) / cover
+        for other in range(better.shape[1]):  # a handful of clusters
+            covered = cover[:, other] >= _COVERED
+            if covered.sum() >= _FEW_COVERED and np.isfinite(out[other]):
+                out[other] = _weighted_median(weighted[covered, other], cover[covered, other])
     return np.where(np.isnan(out), np.inf, out)
 
 
