@@ -22,8 +22,10 @@ from mbbench.generate.train import TrainJob, read_progress, train_seed
 from mbbench.generate.variants import IMBALANCED_SHARES
 from mbbench.tasks import CONFIRM_SEED, VARIANTS, dataset_id
 
-# one worker under pytest-xdist: the session fixture trains the Hopper smoke zoo once
-pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("hopper-smoke")]
+pytestmark = pytest.mark.slow
+#: the tests on the Hopper smoke zoo share one worker under pytest-xdist, so its session
+#: fixture trains it once; the others spread over the workers
+on_the_hopper_zoo = pytest.mark.xdist_group("hopper-smoke")
 
 
 def generate_cmd(task: str, workdir: Path, *extra: str) -> list[str]:
@@ -55,6 +57,7 @@ def load(root: Path, task: str, variant: str, monkeypatch):
     return storage.load_dataset(dataset_id(task, "smoke", variant), verify=True)
 
 
+@on_the_hopper_zoo
 def test_hopper_smoke_builds_three_labelled_variants(hopper_smoke, monkeypatch):
     base, stdout = hopper_smoke
     assert "selected behaviour policies" in stdout and stdout.count("sha256") == 3
@@ -87,6 +90,7 @@ def test_hopper_smoke_builds_three_labelled_variants(hopper_smoke, monkeypatch):
         assert np.all(diff.std(0) <= 0.2 * span + 1e-6)  # std at most 20% of the span
 
 
+@on_the_hopper_zoo
 def test_hopper_smoke_is_in_the_manifest_and_verifies(hopper_smoke, monkeypatch):
     base, _ = hopper_smoke
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(base / "minari"))
@@ -95,11 +99,15 @@ def test_hopper_smoke_is_in_the_manifest_and_verifies(hopper_smoke, monkeypatch)
     assert all(r["status"] == "ok" for r in rows)
 
 
+@on_the_hopper_zoo
 def test_rerun_is_idempotent_and_a_killed_run_resumes_to_the_same_bytes(hopper_smoke, tmp_path):
-    """A second generation, killed during collection and rerun, matches the first one."""
+    """A second generation, killed during collection and rerun, matches the first one (it
+    starts from the first one's trained seeds: resuming a training is the test below)."""
     base, _ = hopper_smoke
     expected = generated_shas(base / "minari", "hopper")
     root, work = tmp_path / "minari", tmp_path / "work"
+    shutil.copytree(base / "work" / "smoke" / "hopper" / "train",
+                    work / "smoke" / "hopper" / "train")
     env = {**os.environ, "MINARI_DATASETS_PATH": str(root)}
     proc = subprocess.Popen(generate_cmd("hopper", work), env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
@@ -119,6 +127,7 @@ def test_rerun_is_idempotent_and_a_killed_run_resumes_to_the_same_bytes(hopper_s
     assert again.returncode == 0 and (root / "datasets.json").stat().st_mtime_ns == mtime
 
 
+@on_the_hopper_zoo
 def test_zoo_round_trip_and_tampered_policies(hopper_smoke, tmp_path):
     base, _ = hopper_smoke
     zoo = tmp_path / "zoo"
@@ -176,14 +185,18 @@ def test_killed_training_resumes_from_its_last_checkpoint(tmp_path):
         assert file_sha256(directory / (c["weights"] + ".pt")) == c["sha256"]
 
 
-def test_door_smoke_end_to_end(tmp_path, monkeypatch):
-    """One Adroit task through every stage (200-step episodes, 28-d actions)."""
+def test_door_smoke_end_to_end(tmp_path, monkeypatch, override_recipe):
+    """One Adroit task through every stage (200-step episodes, 28-d actions), in process on a
+    smaller smoke budget (one PPO update per seed, five episodes per behaviour): the Hopper
+    tests above run the same stages through the CLI."""
+    override_recipe("door", "smoke", train_steps=1_024, transitions_per_policy=1_000)
     root = tmp_path / "minari"
-    out = run_cli(generate_cmd("door", tmp_path / "work"), root)
-    assert out.returncode == 0, out.stderr[-2000:]
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
+    generate(Generation(["door"], "smoke", workdir=tmp_path / "work", progress=False),
+             report=lambda _: None)
     data = load(root, "door", "mixed", monkeypatch)
     assert data.n_behaviours == 6 and data.act_dim == 28 and data.obs_dim == 39
-    assert (data.episode_lengths == 200).all()
+    assert (data.episode_lengths == 200).all() and data.n_episodes == 6 * 5
     assert "gymnasium-robotics" in data.metadata["versions"]
     assert data.metadata["env_id"] == "mbbench/AdroitHandDoor-v2"  # the corrected reward
     assert "corrected hand-to-object reward" in data.metadata["env_notes"]
@@ -196,6 +209,7 @@ def test_generate_without_trained_seeds_for_select_is_a_clean_error(tmp_path):
     assert "Traceback" not in out.stderr
 
 
+@on_the_hopper_zoo
 def test_the_select_stage_reevaluates_real_checkpoints(hopper_smoke, tmp_path, override_recipe):
     """On the smoke Hopper runs: the selection's returns come from fresh evaluation seeds."""
     base, _ = hopper_smoke
