@@ -46,7 +46,7 @@ def evidence(dataset_id: str, seeds: int = 2) -> Evidence:
                                 torch.Generator().manual_seed(seed))
         truth = data.labels.copy()
         k = int(truth.max()) + 1
-        pairwise = np.maximum(refinement.held_out_divergence(truth, k), 0)
+        pairwise = np.maximum(refinement.held_out_divergence(truth, k)[0], 0)
         others = pairwise + np.diag(np.full(k, np.inf))
         for a, b in zip(*np.triu_indices(k, 1), strict=True):
             third = np.delete(np.minimum(others[a], others[b]), [a, b])
@@ -56,7 +56,7 @@ def evidence(dataset_id: str, seeds: int = 2) -> Evidence:
         labels, policies = refinement.reassign(truth)
         units, parent = refinement.propose_splits(labels, policies, np.arange(k))
         if parent.size > k:  # some split was proposed
-            sibling = refinement.held_out_divergence(units, int(units.max()) + 1)
+            sibling = refinement.held_out_divergence(units, int(units.max()) + 1)[0]
             for cluster in np.unique(parent):
                 halves = np.flatnonzero(parent == cluster)
                 if halves.size == 2:

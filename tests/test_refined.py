@@ -7,10 +7,12 @@ import json
 
 import numpy as np
 import pytest
+import torch
 
 from mbbench.errors import MbbenchError
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.methods import make_method
+from mbbench.methods.blocks.refinement import Refinement
 from mbbench.metrics import adjusted_rand_index
 
 #: Behaviours 0.6 apart: distinct as policies too (held-out divergence well above the split
@@ -49,6 +51,40 @@ def test_a_spurious_cluster_is_merged_and_a_tiny_one_dissolved(easy_toy):
     labels = refine(easy_toy, planted)
     assert np.unique(labels).size == 6
     assert adjusted_rand_index(easy_toy.labels, labels) == 1.0
+
+
+def merge_once(data, labels, seed=0):
+    """One merge step of the refinement on ``labels``: (merged labels, its log record)."""
+    method = make_method("behaviour-aware-refined")
+    refinement = Refinement(data, method.settings(data.n_episodes), np.random.default_rng(seed),
+                            torch.Generator().manual_seed(seed))
+    merged, _ = refinement.merge(labels)
+    return merged, refinement.log[-1]
+
+
+@pytest.mark.slow
+def test_a_small_cluster_of_three_behaviours_is_dissolved_into_them(easy_toy):
+    """9 trajectories, 3 of each of three behaviours: above the dissolve minimum (8 of 240),
+    under the 10 the held-out test needs; each goes back to its own behaviour."""
+    planted = easy_toy.labels.copy()
+    rng = np.random.default_rng(0)
+    for b in (0, 1, 2):
+        planted[rng.choice(np.flatnonzero(easy_toy.labels == b), 3, replace=False)] = 6
+    merged, record = merge_once(easy_toy, planted)
+    (verdict,) = record["small"]
+    assert verdict["cluster"] == 6 and verdict["size"] == 9
+    assert verdict["explained"] > 0.5 and verdict["dissolved"]
+    assert adjusted_rand_index(easy_toy.labels, merged) == 1.0
+
+
+@pytest.mark.slow
+def test_small_behaviours_of_their_own_stand(easy_toy):
+    """The imbalanced toy's two 8-trajectory behaviours: judged, and kept."""
+    imbalanced = make_toy_dataset(EASY, "imbalanced")
+    merged, record = merge_once(imbalanced, imbalanced.labels)
+    assert [v["size"] for v in record["small"]] == [8, 8]
+    assert not any(v["dissolved"] for v in record["small"])
+    assert adjusted_rand_index(imbalanced.labels, merged) == 1.0
 
 
 @pytest.mark.slow

@@ -56,7 +56,7 @@ def test_one_behaviour_in_two_regions_measures_as_one(planted):
     refinement = Refinement(data, method.settings(data.n_episodes), np.random.default_rng(0),
                             torch.Generator().manual_seed(0))
     units = np.where(data.labels == 0, (region > 0).astype(int), 2)  # behaviour 0 cut by region
-    divergence = refinement.held_out_divergence(units, 3)
+    divergence = refinement.held_out_divergence(units, 3)[0]
     # the two halves of behaviour 0 differ by well under the line (0.3 of the other behaviour),
     # while behaviour 1, which shares both regions with it, is far above every line
     assert divergence[0, 1] < 0.2 * min(divergence[0, 2], divergence[1, 2])

@@ -15,7 +15,11 @@ clusters' policies (one Gaussian behaviour-cloning policy per cluster,
    in two regions of the state space does not count as two because each half's policy
    extrapolates badly to the other's states. Clusters closer than their *line*
    join (average linkage of divergence / line, cut at 1). A cluster under ``split_min / 2``
-   trajectories never merges: its policy is too poor to judge by.
+   trajectories learns too poor a held-out policy to judge by, so it is judged by the others'
+   policies instead: it is dissolved, each trajectory to the cluster whose policy explains it
+   best, where at least half its trajectories are explained by some larger cluster's policy
+   as well as that cluster's own held-out trajectories are (above their ``_EXPLAINED``
+   quantile); otherwise it stands as a behaviour of its own.
 4. **Split.** Every cluster of at least ``2 * split_min`` trajectories is cut in two by a
    2-means of its TAATs, then a Policy-Guided 2-means inside it; a half under ``split_min``
    withdraws the proposal. A split stands where the halves' held-out divergence reaches the
@@ -54,6 +58,10 @@ from mbbench.methods.blocks.state_support import StateSupport, overlap_weight
 _NEVER = 1e6  # a divergence no merge threshold reaches
 _COVERED = 2.0  # a held-out trajectory's overlap with another cluster, in steps, to count
 _FEW_COVERED = 3  # covered trajectories, at least, to judge a pair by its overlap alone
+#: a larger cluster's policy explains a small cluster's trajectory when its fit reaches this
+#: quantile of the fits of that cluster's own held-out trajectories (one in ten of a
+#: cluster's own unseen trajectories fits worse)
+_EXPLAINED = 0.1
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -178,29 +186,56 @@ class Refinement:
         if k == 1:
             self.nearest = np.full(1, np.inf)
             return labels, np.zeros(1, dtype=np.int64)
-        measured = self.held_out_divergence(labels, k)
-        divergence = np.maximum(measured, 0)
         # a cluster under split_min / 2 trajectories learns too poor a policy to judge a merge
         # by (the toy's 8-trajectory behaviours: divergence -0.56 to -0.81 against every
-        # cluster, i.e. "the same"): it never merges, nor sets another pair's scale; the
-        # reassignment may still empty it
+        # cluster, i.e. "the same"): it never merges by the divergence, nor sets another
+        # pair's scale; the larger clusters' policies judge it (:func:`_explained_share`)
         sizes = np.bincount(labels, minlength=k)
         small = sizes < self.settings.split_min / 2
+        measured, fit, test = self.held_out_divergence(labels, k, read_whole=small[labels])
+        divergence = np.maximum(measured, 0)
         lines = pair_lines(divergence, small, self.settings)
         judged = np.where(small[:, None] | small[None, :], _NEVER, divergence / lines)
         np.fill_diagonal(judged, 0.0)
         tree = linkage(squareform(judged, checks=False), "average")
-        joined = _compact(fcluster(tree, t=1.0, criterion="distance") - 1)
+        joined = fcluster(tree, t=1.0, criterion="distance") - 1
+        labels, dissolved, verdicts = self._judge_small(labels, small, fit, test)
+        joined = _compact(np.where(np.isin(np.arange(k), dissolved), -1, joined))
+        present = joined >= 0
         kept = np.array([np.flatnonzero(joined == c)[np.argmax(sizes[joined == c])]
                          for c in range(joined.max() + 1)])
         self.nearest = np.array([
-            np.min(divergence[np.ix_((joined == c) & ~small, (joined != c) & ~small)],
+            np.min(divergence[np.ix_((joined == c) & ~small, (joined != c) & present & ~small)],
                    initial=np.inf) for c in range(joined.max() + 1)])
         self.log.append({"step": "merge", "sizes": sizes.tolist(),
                          "divergence": np.round(measured, 4).tolist(),
                          "lines": np.round(lines, 4).tolist(),
-                         "merged_into": joined.tolist()})
+                         "merged_into": joined.tolist(), "small": verdicts})
         return joined[labels], kept
+
+    def _judge_small(self, labels: np.ndarray, small: np.ndarray, fit: np.ndarray,
+                     test: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        """(labels with the small clusters that the larger ones explain dissolved into them,
+        the dissolved clusters, the verdict on each small one). ``fit`` [E, K]: every
+        trajectory's held-out fit under every cluster's policy (NaN: not read); ``test``:
+        the held-out trajectories."""
+        large = np.flatnonzero(~small)
+        if not small.any() or large.size == 0:
+            return labels, np.zeros(0, dtype=np.int64), []
+        own = np.array([np.quantile(fit[test & (labels == c), c], _EXPLAINED)
+                        if (test & (labels == c)).any() else np.inf for c in large])
+        labels = labels.copy()
+        dissolved, decisions = [], []
+        for c in np.flatnonzero(small):
+            members = np.flatnonzero(labels == c)
+            margin = fit[np.ix_(members, large)] - own  # >= 0: explained by that cluster
+            share = float(np.mean(np.nanmax(margin, axis=1) >= 0))
+            decisions.append({"cluster": int(c), "size": int(members.size),
+                              "explained": round(share, 3), "dissolved": share >= 0.5})
+            if share >= 0.5:
+                labels[members] = large[np.argmax(fit[np.ix_(members, large)], axis=1)]
+                dissolved.append(c)
+        return labels, np.array(dissolved, dtype=np.int64), decisions
 
     def split(self, units: np.ndarray, parent: np.ndarray) -> np.ndarray:
         """Clusters after the proposed splits whose halves differ (held-out) by at least the
@@ -209,7 +244,7 @@ class Refinement:
         n_units = int(units.max()) + 1
         if n_units == parent.max() + 1:  # nothing proposed
             return parent[units]
-        divergence = self.held_out_divergence(units, n_units, siblings_only=parent)
+        divergence = self.held_out_divergence(units, n_units, siblings_only=parent)[0]
         cluster = parent.copy()
         next_cluster = int(parent.max()) + 1
         decisions = []
@@ -233,10 +268,15 @@ class Refinement:
 
     # ------------------------------------------------------------------ the evidence
     def held_out_divergence(self, units: np.ndarray, n_units: int,
-                            siblings_only: np.ndarray | None = None) -> np.ndarray:
-        """[U, U] symmetric divergence (0 on the diagonal), see the module docstring. With
+                            siblings_only: np.ndarray | None = None,
+                            read_whole: np.ndarray | None = None
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """([U, U] symmetric divergence, 0 on the diagonal, see the module docstring;
+        [E, U] each trajectory's mean log-density per action dimension under each held-out
+        policy, NaN where not read; [E] bool, the held-out trajectories). With
         ``siblings_only`` (the parent of each unit) only units of one parent are compared
-        (a split's two halves), and the other pairs are +inf."""
+        (a split's two halves), and the other pairs are +inf. ``read_whole`` ([E] bool):
+        trajectories also read, both halves, by every policy."""
         test = self.rng.random(units.size) < 0.5
         learners = np.where(test, -1, units)
         policies = self._policies(n_units)
@@ -251,6 +291,8 @@ class Refinement:
         read = np.broadcast_to(test[:, None], (units.size, n_units))
         if siblings_only is not None:
             read = read & (siblings_only[None, :] == siblings_only[units][:, None])
+        if read_whole is not None:
+            read = read | read_whole[:, None]
         per_row = policies.row_log_density(read) / self.sample.actions.shape[1]
         owner = self.sample.owner
         gap = np.zeros((n_units, n_units))
@@ -263,7 +305,7 @@ class Refinement:
                 gap[unit] = _supported_gap(better, weight, owner[rows])
         divergence = np.minimum(gap, gap.T)
         np.fill_diagonal(divergence, 0.0)
-        return divergence
+        return divergence, self.sample.trajectory_means(per_row), test
 
     def _policies(self, n_members: int) -> ClusterPolicies:
         return ClusterPolicies(n_members, self.sample, self.settings.hidden, self.generator,
