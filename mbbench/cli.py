@@ -530,7 +530,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record-rebuild", action="store_true",
                    help="with --from-zoo: record datasets whose bytes match no published "
                         "version in the zoo's datasets.json as this machine's rebuilds of the "
-                        "current versions (the board keeps measuring those)")
+                        "current versions (the board keeps measuring those), and datasets "
+                        "never published (the fresh suite) as their first versions")
     p.add_argument("--workdir", help="work files (default runs/generate or $MBBENCH_WORKDIR)")
     p.add_argument("--max-memory", type=float, default=None, metavar="GB",
                    help="stop a job whose worker's resident memory passes GB")

@@ -136,12 +136,26 @@ def test_a_rebuild_is_published_beside_the_version_it_rebuilds(tmp_path, dataset
         f"{pen}-v3": None}  # a new version supersedes the rebuild with its original
 
 
-def test_a_rebuild_needs_a_published_version_to_rebuild(tmp_path, datasets_root):
+def test_a_dataset_never_published_is_recorded_as_its_first_version(tmp_path, datasets_root):
+    """The fresh suite's datasets have no version in the zoo until a machine records its own."""
     zoo_manifest = tmp_path / "datasets.json"
     manifest.update_manifest({"mbbench/pen/standard-mixed-v0": entry("aaa")}, zoo_manifest)
-    manifest.update_manifest({"mbbench/door/standard-mixed-v0": entry("zzz")})
-    with pytest.raises(MbbenchError, match="has no current version of it"):
-        record_rebuilds({"mbbench/door/standard-mixed-v0": "zzz"}, zoo_manifest)
+    here = {"cpu": "AMD EPYC", "torch_cpu_capability": "AVX2"}
+    fresh = "mbbench/pen/fresh-mixed-v0"
+    manifest.update_manifest({fresh: {**entry("fff"), "built_on": here}})  # local build
+    assert record_rebuilds({fresh: "fff"}, zoo_manifest) == {fresh: None}
+    recorded = manifest.read_manifest(zoo_manifest)[fresh]
+    assert recorded["sha256"] == "fff" and recorded["built_on"] == here
+    assert "rebuild_of" not in recorded and "mujoco" in recorded["stack"]
+    assert fresh in manifest.current_entries(manifest.read_manifest(zoo_manifest))
+    assert unpublished({fresh: "fff"}, zoo_manifest) == []
+    (line,) = unpublished({"mbbench/pen/fresh-noisy-v0": "ggg"}, zoo_manifest)
+    assert "no version of it is published" in line and "first version" in line
+
+
+def test_a_rebuild_names_a_version_of_its_own_dataset(tmp_path, datasets_root):
+    zoo_manifest = tmp_path / "datasets.json"
+    manifest.update_manifest({"mbbench/pen/standard-mixed-v0": entry("aaa")}, zoo_manifest)
     with pytest.raises(MbbenchError, match="is not a version of the same dataset"):
         manifest.update_manifest({"mbbench/door/standard-mixed-v1": {
             **entry("yyy"), "rebuild_of": "mbbench/pen/standard-mixed-v0"}}, zoo_manifest)

@@ -132,7 +132,8 @@ def generate(gen: Generation, report=print) -> dict[str, dict[str, str]]:
             if gen.record_rebuild:
                 for dataset, original in record_rebuilds(
                         outputs[task], gen.from_zoo / manifest.FILENAME).items():
-                    what = ("an equivalent build of it" if original == dataset
+                    what = ("its first version" if original is None
+                            else "an equivalent build of it" if original == dataset
                             else f"this machine's rebuild of {original}")
                     report(f"{dataset}: recorded in {gen.from_zoo / manifest.FILENAME} as "
                            f"{what}")
@@ -173,20 +174,26 @@ def unpublished(outputs: dict[str, str], zoo_manifest: Path) -> list[str]:
         built = sorted({e.get("built_on", {}).get("torch_cpu_capability", "unrecorded")
                         for i, e in manifest.current_entries(entries).items()
                         if manifest.split_version(i)[0] == name})
+        if not built:
+            warnings.append(f"{dataset}: no version of it is published in {zoo_manifest}; "
+                            "--record-rebuild publishes this build as its first version")
+            continue
         warnings.append(f"warning: {dataset} matches no dataset published in {zoo_manifest}, so "
                         f"it got a new version. Installed: {stack} (pyproject.toml pins the "
                         f"zoo's); torch CPU kernels here: {here}, the published one's: "
-                        f"{', '.join(built) or 'none'}. If the stack matches, "
+                        f"{', '.join(built)}. If the stack matches, "
                         "--record-rebuild publishes it as this machine's rebuild")
     return warnings
 
 
-def record_rebuilds(outputs: dict[str, str], zoo_manifest: Path) -> dict[str, str]:
+def record_rebuilds(outputs: dict[str, str], zoo_manifest: Path) -> dict[str, str | None]:
     """Publish the datasets of ``outputs`` whose bytes match no version in ``zoo_manifest``: an
     equivalent build in its version's ``equivalent_builds`` (sha256, machine, stack), any other
-    as a rebuild of its current version with the machine and simulator stack that built it;
-    return {id: the id it rebuilds, or itself for an equivalent build}. Their entries come from
-    the local manifest."""
+    as a rebuild of its current version with the machine and simulator stack that built it, and
+    a dataset with no published version at all (the fresh suite's, first built from the zoo's
+    policies) as its first version, with the same record; return {id: the id it rebuilds,
+    itself for an equivalent build, None for a first version}. Their entries come from the
+    local manifest."""
     entries = manifest.read_manifest(zoo_manifest)
     published = {entry["sha256"] for entry in entries.values()}
     local = manifest.read_manifest()
@@ -203,11 +210,9 @@ def record_rebuilds(outputs: dict[str, str], zoo_manifest: Path) -> dict[str, st
             originals[dataset] = dataset
             continue
         original = manifest.current_version(entries, manifest.split_version(dataset)[0])
-        if original is None:
-            raise MbbenchError(f"{dataset}: {zoo_manifest} has no current version of it to "
-                               "record a rebuild of")
         # update_manifest drops the local entry's superseded_by and sets the rebuild's own
-        rebuilds[dataset] = {**local[dataset], "rebuild_of": original, "stack": stack}
+        record = {**local[dataset], "stack": stack}
+        rebuilds[dataset] = record if original is None else {**record, "rebuild_of": original}
         originals[dataset] = original
     if rebuilds:
         manifest.update_manifest(rebuilds, zoo_manifest)
