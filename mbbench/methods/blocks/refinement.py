@@ -189,7 +189,7 @@ class Refinement:
         # a cluster under split_min / 2 trajectories learns too poor a policy to judge a merge
         # by (the toy's 8-trajectory behaviours: divergence -0.56 to -0.81 against every
         # cluster, i.e. "the same"): it never merges by the divergence, nor sets another
-        # pair's scale; the larger clusters' policies judge it (:func:`_explained_share`)
+        # pair's scale; the larger clusters' policies judge it (:meth:`_judge_small`)
         sizes = np.bincount(labels, minlength=k)
         small = sizes < self.settings.split_min / 2
         measured, fit, test = self.held_out_divergence(labels, k, read_whole=small[labels])
