@@ -76,6 +76,21 @@ def test_the_table_measures_the_gap_its_sign_and_the_order_of_the_behaviours():
     assert budget.ladder_table(frame[frame["behaviour"] != "2"], planned={("t", "bc"): 4}).empty
 
 
+def test_the_budget_an_algorithm_needs_is_its_latest_plateau_over_tasks():
+    steps = [1_000, 5_000, 50_000]
+    weak = [0.0, 0.1, 0.2]  # a second behaviour, below the best at every checkpoint
+    frames = [_frame({"multi": [0.1, 0.9, 0.9], "0": [0.8, 0.8, 0.8], "1": weak}, steps
+                     ).assign(task="a"),
+              _frame({"multi": [0.1, 0.5, 0.9], "0": [0.9, 0.9, 0.9], "1": weak}, steps
+                     ).assign(task="b"),
+              _frame({"multi": [0.5, 0.5, 0.5], "0": [0.1, 1.0, 1.0], "1": weak}, steps
+                     ).assign(task="a", algorithm="iql")]
+    needed = budget.budget_needed(budget.ladder_table(pd.concat(frames))).set_index("algorithm")
+    assert needed.loc["bc", "tasks"] == ["a", "b"]
+    assert needed.loc["bc", "budget"] == 50_000 and needed.loc["bc", "climbing"] == ["b"]
+    assert needed.loc["iql", "budget"] == 5_000 and needed.loc["iql", "climbing"] == []
+
+
 @pytest.mark.slow
 def test_a_ladder_cut_off_and_resumed_ends_where_an_uninterrupted_one_would(
         tmp_path, monkeypatch):

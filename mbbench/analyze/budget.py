@@ -241,6 +241,23 @@ def ladder_table(frame: pd.DataFrame, short: int | None = None,
     return pd.DataFrame(out)
 
 
+def budget_needed(table: pd.DataFrame) -> pd.DataFrame:
+    """Per algorithm, over the tasks :func:`ladder_table` has finished: the budget by which
+    every curve (Multi and Uni*, every task) is on its plateau, the latest of their plateaus,
+    and the tasks where a curve is still climbing at the ladder's largest budget (there the
+    budget is a lower bound). One budget per algorithm, not per task: the board trains every
+    task alike."""
+    rows = []
+    for algorithm, part in table.groupby("algorithm", sort=True):
+        latest = part[["multi_plateau", "uni_plateau"]].max(axis=1)
+        climbing = (part["multi_plateau"] == part["largest"]) | (
+            part["uni_plateau"] == part["largest"])
+        rows.append({"algorithm": algorithm, "tasks": sorted(part["task"]),
+                     "budget": int(latest.max()),
+                     "climbing": sorted(part.loc[climbing, "task"])})
+    return pd.DataFrame(rows, columns=["algorithm", "tasks", "budget", "climbing"])
+
+
 def write_ladder(frame: pd.DataFrame, out: Path, command: str = "") -> None:
     """``budget.csv`` (every checkpoint), ``budget.md`` (the table of the finished groups) and
     ``budget-<task>.png``."""
@@ -277,6 +294,15 @@ def _page(table: pd.DataFrame, frame: pd.DataFrame, command: str) -> str:
                 f"{r.gap_short:+.3f} | {r.gap_long:+.3f} | {'yes' if r.sign_holds else 'no'} | "
                 f"{r.tau:+.2f} | {r.multi_final:.3f} / {r.multi_last3:.3f} / {r.multi_best:.3f}"
                 f" | {r.uni_final:.3f} / {r.uni_last3:.3f} / {r.uni_best:.3f} |")
+        lines += ["", "Budget each algorithm needs: the latest plateau of its Multi and Uni* "
+                  "curves over the finished tasks (at least that, where one still climbs at "
+                  "the largest budget).", "",
+                  "| algorithm | tasks | every curve on its plateau by | still climbing |",
+                  "|---|---|---|---|"]
+        for r in budget_needed(table).itertuples():
+            by = (f"{r.budget:,}" if not r.climbing else f">= {r.budget:,}")
+            lines.append(f"| {r.algorithm} | {', '.join(r.tasks)} | {by} | "
+                         f"{', '.join(r.climbing) or '-'} |")
     done = frame.groupby(["task", "algorithm"])["behaviour"].nunique()
     lines += ["", "Finished policies per (task, algorithm), seeds pooled: "
               + (", ".join(f"{t} {a} {n}" for (t, a), n in done.items()) or "none") + "."]
