@@ -186,7 +186,7 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
         lines += [f"> {note}", ""]
     if manifest:
         lines += ["## Datasets", "",
-                  "Current version of each standard dataset (`zoo/datasets.json`), whether its "
+                  "Current version of each dataset by preset (`zoo/datasets.json`), whether its "
                   "selection met the tier bands, and whether the tiers hold in the collected "
                   "data: every expert's mean collected return above every intermediate's, above "
                   "every weak's, by at least 5% of the tier scale (gaps: expert-intermediate, "
