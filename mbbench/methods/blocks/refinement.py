@@ -201,11 +201,10 @@ class Refinement:
         joined = fcluster(tree, t=1.0, criterion="distance") - 1
         labels, dissolved, verdicts = self._judge_small(labels, small, fit, test)
         joined = _compact(np.where(np.isin(np.arange(k), dissolved), -1, joined))
-        present = joined >= 0
         kept = np.array([np.flatnonzero(joined == c)[np.argmax(sizes[joined == c])]
                          for c in range(joined.max() + 1)])
         self.nearest = np.array([
-            np.min(divergence[np.ix_((joined == c) & ~small, (joined != c) & present & ~small)],
+            np.min(divergence[np.ix_((joined == c) & ~small, (joined != c) & ~small)],
                    initial=np.inf) for c in range(joined.max() + 1)])
         self.log.append({"step": "merge", "sizes": sizes.tolist(),
                          "divergence": np.round(measured, 4).tolist(),
@@ -228,12 +227,12 @@ class Refinement:
         dissolved, decisions = [], []
         for c in np.flatnonzero(small):
             members = np.flatnonzero(labels == c)
-            margin = fit[np.ix_(members, large)] - own  # >= 0: explained by that cluster
-            share = float(np.mean(np.nanmax(margin, axis=1) >= 0))
+            fits = fit[np.ix_(members, large)]
+            share = float(np.mean(np.nanmax(fits - own, axis=1) >= 0))  # >= 0: explained
             decisions.append({"cluster": int(c), "size": int(members.size),
                               "explained": round(share, 3), "dissolved": share >= 0.5})
             if share >= 0.5:
-                labels[members] = large[np.argmax(fit[np.ix_(members, large)], axis=1)]
+                labels[members] = large[np.argmax(fits, axis=1)]
                 dissolved.append(c)
         return labels, np.array(dissolved, dtype=np.int64), decisions
 
