@@ -192,6 +192,7 @@ def _cmd_downstream(args: argparse.Namespace) -> None:
         params=split_params(classes, parse_param_list(args.param)), results=args.results,
         min_share=args.min_share, workers=args.workers, parallel_backend=args.parallel,
         force=args.force, progress=not args.quiet, max_memory_gb=args.max_memory,
+        reuse=args.reuse_policies,
     )
     print(format_downstream(rows))
     print(f"results: {args.results}")
@@ -441,7 +442,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"{', '.join(ALGORITHMS)}, comma-separated (default bc)")
     p.add_argument("--budget", default="standard",
                    help="smoke, standard (default: 5,000 steps, checkpoints every 1,000, 20 "
-                        "final evaluation episodes) or paper (1M steps)")
+                        "final evaluation episodes), long (per algorithm: BC 200k steps, the "
+                        "others 50k, at the budget ladder's checkpoints on 20 episodes each) "
+                        "or paper (1M steps)")
+    p.add_argument("--reuse-policies", action="append", default=[], metavar="RESULTS",
+                   help="another results store (e.g. leaderboard/analyses/budget.jsonl, the "
+                        "budget ladder's) whose trained policies are taken where they match; "
+                        "repeatable")
     p.add_argument("--steps", type=int, help="gradient steps per policy (overrides --budget)")
     p.add_argument("--eval-every", type=int, help="checkpoint interval for the learning curves")
     p.add_argument("--eval-episodes", type=int, help="episodes of each final evaluation")

@@ -92,9 +92,9 @@ def test_update_redoes_one_task_and_keeps_the_others(tmp_path):
 def tiny_training(monkeypatch):
     """A 20-step budget, and the sizes of the training sets of the policies actually trained
     from the moment ``start()`` is called (workers=1 trains in this process)."""
-    from mbbench.evaluation import downstream
+    from mbbench.evaluation import budgets, downstream
 
-    monkeypatch.setitem(downstream.BUDGETS, "tiny", {"steps": 20, "eval_every": 10,
+    monkeypatch.setitem(budgets.BUDGETS, "tiny", {"steps": 20, "eval_every": 10,
                                                      "eval_episodes": 2, "curve_episodes": 2})
     calls: list[int] = []
     train = downstream.train_and_evaluate

@@ -8,18 +8,19 @@ import pytest
 
 from mbbench.analyze import budget
 from mbbench.errors import MbbenchError
+from mbbench.evaluation import budgets
 from mbbench.evaluation.scores import curve_summary
 from mbbench.offline_rl.policy import TrainingSpec
 
 
 def test_the_ladder_is_a_1_2_5_series_cut_at_the_budget():
-    assert budget.ladder(50_000) == [1_000, 2_000, 5_000, 10_000, 20_000, 50_000]
-    assert budget.ladder(200_000)[-3:] == [50_000, 100_000, 200_000]
-    assert budget.ladder(1_500) == [1_000, 1_500]
-    assert budget.ladder(500) == [500]
-    spec = budget.ladder_spec("iql", 50_000)
-    assert spec.checkpoints == budget.ladder(50_000)
-    assert spec.curve_episodes == spec.eval_episodes == budget.LADDER_EPISODES
+    assert budgets.ladder(50_000) == [1_000, 2_000, 5_000, 10_000, 20_000, 50_000]
+    assert budgets.ladder(200_000)[-3:] == [50_000, 100_000, 200_000]
+    assert budgets.ladder(1_500) == [1_000, 1_500]
+    assert budgets.ladder(500) == [500]
+    spec = budgets.ladder_spec("iql", 50_000)
+    assert spec.checkpoints == budgets.ladder(50_000)
+    assert spec.curve_episodes == spec.eval_episodes == budgets.LADDER_EPISODES
 
 
 def test_explicit_checkpoints_are_checked_and_keep_old_identities():
@@ -96,7 +97,7 @@ def test_a_ladder_cut_off_and_resumed_ends_where_an_uninterrupted_one_would(
         tmp_path, monkeypatch):
     from mbbench.offline_rl import policy
 
-    monkeypatch.setattr(budget, "LADDER_STEPS", (10, 20, 50))
+    monkeypatch.setattr(budgets, "LADDER_STEPS", (10, 20, 50))
     monkeypatch.setattr(budget, "SHORT_BUDGET", 20)
     steps = {"bc": 25}
     whole = budget.budget_ladder(["toy-tiered"], ["bc"], tmp_path / "whole", steps=steps,
@@ -139,3 +140,42 @@ def test_a_ladder_cut_off_and_resumed_ends_where_an_uninterrupted_one_would(
     page = (tmp_path / "cut" / "budget.md").read_text()
     assert "| toy | bc | 1 | 25 |" in page
     assert np.isfinite(pd.read_csv(tmp_path / "cut" / "budget.csv")["score"]).all()
+
+
+def test_the_long_budget_is_the_ladders_spec_per_algorithm():
+    for algorithm, steps in budgets.LONG_STEPS.items():
+        spec = budgets.spec_for(algorithm, budgets.LONG)
+        assert spec.to_dict() == budgets.ladder_spec(algorithm, steps).to_dict()
+    assert budgets.spec_for("bc", "long", steps=300).checkpoints == [300]
+    assert budgets.spec_for("bc", "long", eval_episodes=3).curve_episodes == 3
+    with pytest.raises(MbbenchError, match="eval_every does not apply"):
+        budgets.spec_for("bc", "long", eval_every=1000)
+    with pytest.raises(MbbenchError, match="known: smoke, standard, paper, long"):
+        budgets.spec_for("bc", "week")
+
+
+@pytest.mark.slow
+def test_a_long_downstream_run_takes_the_ladders_policies_instead_of_training(
+        tmp_path, monkeypatch):
+    """The ladder's Multi and behaviour policies are the long budget's: a downstream run of
+    the oracle on the same dataset trains nothing, copies them into its own store, and its
+    scores are the ladder's."""
+    from mbbench.evaluation import downstream
+
+    monkeypatch.setattr(budgets, "LADDER_STEPS", (10, 20, 50))
+    frame = budget.budget_ladder(["toy-tiered"], ["bc"], tmp_path / "ladder", steps={"bc": 25},
+                                 episodes=2, report=lambda line: None, progress=False)
+
+    def no_training(*args, **kwargs):
+        raise AssertionError("a policy was trained although the ladder has it")
+
+    monkeypatch.setattr(downstream, "train_and_evaluate", no_training)
+    (row,) = downstream.run_downstream(
+        ["oracle"], ["toy-tiered"], ["bc"], budget="long", steps=25, eval_episodes=2,
+        results=tmp_path / "board.jsonl", reuse=[tmp_path / "ladder" / "budget.jsonl"],
+        progress=False, report=lambda line: None)
+    assert row.ok, row.error
+    multi = frame[(frame["behaviour"] == "multi") & (frame["step"] == 25)]["score"]
+    assert row.downstream["multi"]["score"] == pytest.approx(float(multi.iloc[0]))
+    assert [p["step"] for p in row.downstream["multi"]["curve"]] == [10, 20, 25]
+    assert len(list((tmp_path / "board.jsonl.policies").glob("*.json"))) == 7

@@ -177,6 +177,41 @@ def test_the_board_keeps_each_budget_in_its_own_table_and_never_averages_across(
     assert f"| toy | {cell} |" in section
 
 
+@pytest.mark.slow
+def test_downstream_rows_on_a_rebuild_get_tables_of_their_own(tmp_path):
+    """Rows on a published rebuild of the current version (another CPU's bytes) are current:
+    their downstream tables say so and name the datasets; their clustering rows (the labels)
+    stay out of the ARI tables, which measure each version itself."""
+    import dataclasses
+
+    from mbbench.board.page import render_markdown
+    from mbbench.evaluation.clustering import run_clustering
+
+    rows = run(tmp_path) + run_clustering(["kmeans-taat"], ["toy-tiered"],
+                                          results=tmp_path / "r.jsonl", progress=False)
+    hopper = {"task": "hopper", "preset": "standard", "variant": "mixed"}
+    entries = {"mbbench/hopper/standard-mixed-v1": {"sha256": "board", **hopper},
+               "mbbench/hopper/standard-mixed-v2": {
+                   "sha256": "rebuilt", "rebuild_of": "mbbench/hopper/standard-mixed-v1",
+                   **hopper}}
+
+    def on(sha: str, version: int, row):
+        return dataclasses.replace(row, dataset=f"mbbench/hopper/standard-mixed-v{version}",
+                                   dataset_sha256=sha, **hopper)
+
+    board = [on("board", 1, r) for r in rows if r.kind == "clustering"]
+    rebuilt = [dataclasses.replace(on("rebuilt", 2, r), ari=0.25) if r.kind == "clustering"
+               else on("rebuilt", 2, r) for r in rows]
+    text = render_markdown(board + rebuilt, figure=None, manifest=entries)
+    assert "## Stale rows" not in text
+    assert "### BC on the clusters of oracle, 40 steps, on the rebuilds" in text
+    assert "Datasets: `mbbench/hopper/standard-mixed-v2` (rebuilds of" in text
+    ari = text.split("## ARI: mixed")[1].split("##")[0]
+    (board_row,) = board
+    assert ari.count("| hopper (standard) |") == 1  # the rebuild's 0.25 is not averaged in
+    assert f"| hopper (standard) | {board_row.ari:.3f} |" in ari
+
+
 def test_success_rates_show_beside_the_scores_where_the_env_reports_them():
     """TriFinger's policies hold the cube at the goal or not: their cells add the mean success
     rate; a task without success keeps the plain score."""

@@ -59,7 +59,8 @@ def test_the_task_recipe_adds_a_task_that_builds_rolls_out_and_joins_its_domain(
 def test_the_algorithm_recipe_trains_on_the_tiered_toy_and_is_labelled_on_the_board(
         tmp_path, monkeypatch, request):
     from mbbench.board.downstream import downstream_section
-    from mbbench.evaluation.downstream import BUDGETS, run_downstream
+    from mbbench.evaluation.budgets import BUDGETS
+    from mbbench.evaluation.downstream import run_downstream
     from mbbench.offline_rl import algorithms
 
     (tmp_path / "my_algorithms.py").write_text(readme_block("custom-algorithm"))

@@ -3,8 +3,9 @@
 The standard board trains every policy for a few thousand gradient steps; the field trains
 500k-1M. The budget ladder trains, per dataset and algorithm, the policy of the whole dataset
 (Multi) and of every true behaviour (the oracle's clusters) once, to a large budget, and
-evaluates it at log-spaced checkpoints (:data:`LADDER_STEPS`) on :data:`LADDER_EPISODES`
-episodes each, so one run gives the score at every budget on the ladder. From the curves:
+evaluates it at log-spaced checkpoints (:data:`~mbbench.evaluation.budgets.LADDER_STEPS`) on
+:data:`~mbbench.evaluation.budgets.LADDER_EPISODES` episodes each, so one run gives the score
+at every budget on the ladder. From the curves:
 
 * the **plateau**: the first checkpoint whose score is within :data:`PLATEAU_TOLERANCE` (on the
   tier scale) of the best score at that checkpoint or any later one; a curve whose plateau is
@@ -34,40 +35,22 @@ from scipy.stats import kendalltau
 from mbbench import catalog
 from mbbench.atomic import write_text_atomic
 from mbbench.errors import MbbenchError
+from mbbench.evaluation.budgets import LADDER_EPISODES, LADDER_STEPS, ladder_spec
 from mbbench.evaluation.downstream import PolicyJob, train_policy
 from mbbench.evaluation.policies import PolicyStore, policy_key, rows_sha256
 from mbbench.evaluation.scores import curve_summary, tier_scale
 from mbbench.figures import pyplot, save_curve_panels
 from mbbench.offline_rl.algorithms import ALGORITHMS, get_algorithm
-from mbbench.offline_rl.policy import TrainingSpec
 from mbbench.parallel import Crashed, run_parallel
 
-#: Checkpoints of the ladder: a 1-2-5 series, cut at each algorithm's largest budget.
-LADDER_STEPS = (1_000, 2_000, 5_000, 10_000, 20_000, 50_000, 100_000, 200_000, 500_000,
-                1_000_000)
 #: Largest budget per algorithm: 50k for every one, 200k for BC (cheap per step).
 DEFAULT_STEPS = {"bc": 200_000, "crr": 50_000, "td3bc": 50_000, "iql": 50_000}
-#: Episodes at every checkpoint: as many as a final evaluation, so a plateau is not noise.
-LADDER_EPISODES = 20
 #: The standard board's budget, the ladder's short end.
 SHORT_BUDGET = 5_000
 #: A checkpoint within this much (tier scale) of the best later score is on the plateau.
 PLATEAU_TOLERANCE = 0.05
 #: Cheapest algorithm first, so whole (task, algorithm) groups land early in a long run.
 _COST_ORDER = ("bc", "td3bc", "crr", "iql")
-
-
-def ladder(steps: int) -> list[int]:
-    """The checkpoints of a policy trained for ``steps``: the ladder below it, then ``steps``."""
-    if steps < 1:
-        raise MbbenchError(f"a ladder needs at least 1 gradient step, got {steps}")
-    return [s for s in LADDER_STEPS if s < steps] + [steps]
-
-
-def ladder_spec(algorithm: str, steps: int, episodes: int = LADDER_EPISODES) -> TrainingSpec:
-    """The training spec of one ladder policy: every checkpoint on ``episodes`` episodes."""
-    return TrainingSpec(algorithm, steps=steps, checkpoint_steps=tuple(ladder(steps)[:-1]),
-                        eval_episodes=episodes, curve_episodes=episodes)
 
 
 def parse_steps(text: str | None) -> dict[str, int]:

@@ -19,7 +19,8 @@ import pandas as pd
 from mbbench import catalog
 from mbbench.atomic import write_text_atomic
 from mbbench.errors import MbbenchError
-from mbbench.evaluation.downstream import PolicyJob, spec_for, train_policy
+from mbbench.evaluation.budgets import spec_for
+from mbbench.evaluation.downstream import PolicyJob, train_policy
 from mbbench.evaluation.policies import PolicyStore, policy_key, rows_sha256
 from mbbench.evaluation.scores import tier_scale
 from mbbench.figures import pyplot, save_curve_panels

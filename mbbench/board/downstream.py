@@ -10,7 +10,7 @@ method's Uni* score against its ARI across datasets.
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -43,15 +43,18 @@ def budget_of(row: ResultRow) -> int:
     return int(row.training["steps"])
 
 
-def _group(rows: Sequence[ResultRow]
-           ) -> dict[tuple[str, str, int], dict[str, list[ResultRow]]]:
-    """{(algorithm, method, budget): {task label: its ok rows}}: rows of different budgets
-    never share a table, so no cell or average mixes them."""
-    groups: dict[tuple[str, str, int], dict[str, list[ResultRow]]] = defaultdict(
+def _group(rows: Sequence[ResultRow], rebuilds: Collection[str] = ()
+           ) -> dict[tuple[str, str, int, bool], dict[str, list[ResultRow]]]:
+    """{(algorithm, method, budget, on a rebuild): {task label: its ok rows}}: rows of
+    different budgets never share a table, so no cell or average mixes them, and rows
+    measured on a rebuild of the board's datasets (their sha256 in ``rebuilds``) are apart
+    from rows on the board's own versions."""
+    groups: dict[tuple[str, str, int, bool], dict[str, list[ResultRow]]] = defaultdict(
         lambda: defaultdict(list))
     for row in rows:
         if row.ok:
-            key = (row.training["algorithm"], row.method, budget_of(row))
+            key = (row.training["algorithm"], row.method, budget_of(row),
+                   row.dataset_sha256 in rebuilds)
             groups[key][_task_label(row)].append(row)
     return groups
 
@@ -60,16 +63,19 @@ def _scores(rows: Sequence[ResultRow], headline: str) -> np.ndarray:
     return np.array([r.downstream[headline]["score"] for r in rows], dtype=np.float64)
 
 
-def _order(key: tuple[str, str, int]) -> tuple:
-    algorithm, method, budget = key
+def _order(key: tuple[str, str, int, bool]) -> tuple:
+    algorithm, method, budget, on_rebuild = key
     algorithms = list(ALGORITHMS)
     return (algorithms.index(algorithm) if algorithm in algorithms else len(algorithms),
-            method == ORACLE, method, budget)
+            method == ORACLE, method, budget, on_rebuild)
 
 
-def downstream_section(rows: Sequence[ResultRow]) -> list[str]:
-    """Markdown lines of the downstream section (empty when there are no ok rows)."""
-    groups = _group(rows)
+def downstream_section(rows: Sequence[ResultRow], rebuilds: Collection[str] = ()
+                       ) -> list[str]:
+    """Markdown lines of the downstream section (empty when there are no ok rows).
+    ``rebuilds``: the sha256 of the published rebuilds of the board's datasets (another CPU's
+    bytes of the same recipe); rows on them get tables of their own."""
+    groups = _group(rows, rebuilds)
     if not groups:
         return []
     headers = ["task", *(HEADLINE_NAMES[h] for h in HEADLINES), "seeds"]
@@ -83,12 +89,18 @@ def downstream_section(rows: Sequence[ResultRow]) -> list[str]:
              "mixes budgets. Below each table: the final score, the mean of the last three "
              "checkpoints and the best checkpoint of the Multi, Uni* and Oracle Uni* policies "
              "(mean over seeds), so a curve that swings at its end shows.", ""]
-    for (algorithm, method, budget), tasks in sorted(groups.items(),
-                                                     key=lambda kv: _order(kv[0])):
+    for (algorithm, method, budget, on_rebuild), tasks in sorted(
+            groups.items(), key=lambda kv: _order(kv[0])):
         example = next(iter(tasks.values()))[0].training
-        lines += [f"### {_label(algorithm)} on the clusters of {method}, {budget:,} steps", "",
-                  f"{budget:,} gradient steps ({example['backend']} backend), "
-                  f"{example['eval_episodes']} evaluation episodes per policy.", ""]
+        where = ", on the rebuilds" if on_rebuild else ""
+        datasets = sorted({r.dataset for members in tasks.values() for r in members})
+        lines += [f"### {_label(algorithm)} on the clusters of {method}, {budget:,} steps{where}",
+                  "", f"{budget:,} gradient steps ({example['backend']} backend), "
+                  f"{example['eval_episodes']} evaluation episodes per policy"
+                  f"{_checkpoints(example)}. Datasets: "
+                  + ", ".join(f"`{d}`" for d in datasets)
+                  + (" (rebuilds of the board's versions, see Datasets above)" if on_rebuild
+                     else "") + ".", ""]
         body = []
         names = sorted(tasks, key=lambda t: (domain_rank(domain_of(t)), t))
         for task in names:
@@ -108,6 +120,15 @@ def downstream_section(rows: Sequence[ResultRow]) -> list[str]:
         lines += table(headers, body) + ["", _verdict(tasks, names), ""]
         lines += _stability_table(tasks, names) + [""]
     return lines
+
+
+def _checkpoints(training: dict) -> str:
+    """Where the learning curve was measured, when the budget names its checkpoints."""
+    explicit = training.get("checkpoint_steps")
+    if not explicit:
+        return ""
+    return (", checkpoints at " + ", ".join(f"{s:,}" for s in explicit)
+            + f" on {training['curve_episodes']} episodes each")
 
 
 STABLE_HEADLINES = ("multi", "uni_star", "oracle_uni_star")
@@ -163,7 +184,7 @@ def render_curves(rows: Sequence[ResultRow], path: str | Path) -> Path:
     algorithm."""
     plt = pyplot()
     groups = _group(rows)
-    chosen: dict[str, tuple[str, str, int]] = {}
+    chosen: dict[str, tuple[str, str, int, bool]] = {}
     for key in sorted(groups, key=_order):
         chosen.setdefault(key[0], key)
     if not chosen:

@@ -10,7 +10,7 @@ ours. Downstream rows (policies learned from the clusters) get their own section
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -48,11 +48,13 @@ def split_stale(rows: Sequence[ResultRow], entries: dict[str, dict[str, Any]]
                 ) -> tuple[list[ResultRow], list[ResultRow]]:
     """(current, stale): a row is stale when the manifest's current version of its dataset
     (same task, preset and variant) has other bytes than the ones it was measured on, or
-    when an older version of its method made it (see :func:`stale_reason`)."""
-    current = _current_shas(entries)
+    when an older version of its method made it (see :func:`stale_reason`). A row on a
+    published rebuild of the current version is current: the downstream section shows it in
+    tables of its own, and the ARI tables leave it out (they measure each version itself)."""
+    current, rebuilds = _current_shas(entries), rebuild_shas(entries)
     fresh, stale = [], []
     for row in rows:
-        (stale if stale_reason(row, current) else fresh).append(row)
+        (stale if stale_reason(row, current, rebuilds) else fresh).append(row)
     return fresh, stale
 
 
@@ -63,14 +65,23 @@ def _current_shas(entries: dict[str, dict[str, Any]]) -> dict[tuple, set[str]]:
             for e in current_entries(entries).values()}
 
 
-def stale_reason(row: ResultRow, current: dict[tuple, str]) -> str | None:
+def rebuild_shas(entries: dict[str, dict[str, Any]]) -> set[str]:
+    """The sha256 of every published rebuild of a current version: the same recipe built on
+    a CPU whose torch kernels give other bytes."""
+    current = current_entries(entries)
+    return {e["sha256"] for e in entries.values() if e.get("rebuild_of") in current}
+
+
+def stale_reason(row: ResultRow, current: dict[tuple, str],
+                 rebuilds: Collection[str] = ()) -> str | None:
     """Why ``row`` is stale, or None. ``current``: (task, preset, variant) -> the current
-    version's sha256 and its equivalent builds'.
+    version's sha256 and its equivalent builds'; ``rebuilds``: the sha256 of the current
+    versions' rebuilds, whose rows are current.
     A clustering row whose hyperparameters are not the names its method has now was made by
     an older version of it (a setting added or removed since): the board cannot say which
     setting of the current method it measured, so the rows must be rerun."""
     shas = current.get((row.task, row.preset, row.variant))
-    if shas is not None and row.dataset_sha256 not in shas:
+    if shas is not None and row.dataset_sha256 not in shas | set(rebuilds):
         return OLDER_DATASET
     cls = available_methods().get(row.method)
     if row.kind == "clustering" and cls is not None:
@@ -78,6 +89,14 @@ def stale_reason(row: ResultRow, current: dict[tuple, str]) -> str | None:
         if set(row.params) != names:
             return OLDER_METHOD
     return None
+
+
+def _board_clustering(rows: Sequence[ResultRow], rebuilds: Collection[str]) -> list[ResultRow]:
+    """The clustering rows of the ARI tables: not the fresh suite's (a section of its own) and
+    not those on a rebuild (the labels of downstream rows there; the board measures each
+    version itself, and the rebuild checks compare the two)."""
+    return [r for r in rows if r.kind == "clustering" and r.preset != "fresh"
+            and r.dataset_sha256 not in rebuilds]
 
 
 def load_rows(paths: Sequence[str | Path]) -> list[ResultRow]:
@@ -133,11 +152,11 @@ def _rebuilds_of(entries: dict[str, dict[str, Any]], dataset_id: str) -> str:
 
 
 def _stale_table(stale: Sequence[ResultRow], manifest: dict[str, dict[str, Any]]) -> list[str]:
-    current = _current_shas(manifest)
+    current, rebuilds = _current_shas(manifest), rebuild_shas(manifest)
     counts: dict[tuple[str, str], int] = defaultdict(int)
     for row in stale:
-        reason = stale_reason(row, current)
-        counts[(row.dataset if reason == OLDER_DATASET else row.method, str(reason))] += 1
+        reason = stale_reason(row, current, rebuilds)
+        counts[(row.method if reason == OLDER_METHOD else row.dataset, str(reason))] += 1
     return table(["dataset or method", "why", "rows"],
                   [[name, why, str(n)] for (name, why), n in sorted(counts.items())])
 
@@ -164,7 +183,8 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
     downstream = [r for r in rows if r.kind == "downstream"]
     # the fresh-data suite is apart from the board: its own section, in no table above it
     fresh = [r for r in rows if r.kind == "clustering" and r.preset == "fresh"]
-    rows = [r for r in rows if r.kind == "clustering" and r.preset != "fresh"]
+    rebuilds = rebuild_shas(manifest or {})
+    rows = _board_clustering(rows, rebuilds)
     if not rows:
         raise MbbenchError("no clustering result rows to build a leaderboard from")
     grid = Grid(rows)
@@ -212,7 +232,7 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
     lines += paper_table(grid) + [""]
     if fresh:
         lines += fresh_section(Grid(fresh))
-    section = downstream_section(downstream)
+    section = downstream_section(downstream, rebuilds)
     if section:
         lines += section
         if figure:
@@ -266,9 +286,10 @@ def publish(results: Sequence[str | Path], out_dir: str | Path, note: str | None
     rows = load_rows(results)
     out_dir = Path(out_dir)
     current, _ = split_stale(rows, entries)
-    has_ok = any(r.ok and r.kind == "clustering" for r in current)
+    board = _board_clustering(current, rebuild_shas(entries))
+    has_ok = any(r.ok for r in board)
     if has_ok:
-        render_figure([r for r in current if r.kind == "clustering"], out_dir / FIGURE_NAME)
+        render_figure(board, out_dir / FIGURE_NAME)
         downstream = [r for r in current if r.kind == "downstream" and r.ok]
         if downstream:
             render_curves(downstream, out_dir / CURVES_FIGURE)

@@ -34,6 +34,7 @@ import numpy as np
 from mbbench import catalog
 from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
+from mbbench.evaluation.budgets import spec_for
 from mbbench.evaluation.clustering import DEFAULT_RESULTS, run_clustering
 from mbbench.evaluation.clusters import MIN_SHARE, Cluster, clusters, uni_offline
 from mbbench.evaluation.evaluate import load_cached
@@ -50,18 +51,6 @@ from mbbench.tasks import Task, get_task
 
 ORACLE = "oracle"
 HEADLINES = ("multi", "uni_star", "uni_offline", "oracle_uni_star")
-#: Gradient steps, checkpoints and evaluation episodes per budget (one setting for every
-#: task, method and algorithm). ``standard`` is sized for the published board on 2 cores;
-#: the paper does not state its budget, so ``paper`` takes the D4RL convention of 1M steps.
-BUDGETS: dict[str, dict[str, int]] = {
-    "smoke": {"steps": 200, "eval_every": 100, "eval_episodes": 4, "curve_episodes": 2},
-    "standard": {"steps": 5_000, "eval_every": 1_000, "eval_episodes": 20,
-                 "curve_episodes": 10},
-    "paper": {"steps": 1_000_000, "eval_every": 50_000, "eval_episodes": 20,
-              "curve_episodes": 10},
-}
-
-
 @dataclass(frozen=True)
 class PolicyJob:
     """One policy to train and evaluate: everything a worker process needs."""
@@ -84,15 +73,6 @@ class _Plan:
     kept: list[tuple[Cluster, str]]
     skipped: dict[int, int]
     oracle: list[tuple[Cluster, str]]
-
-
-def spec_for(algorithm: str, budget: str = "standard", backend: str = "torch",
-             **overrides: int | None) -> TrainingSpec:
-    """The training spec of ``algorithm`` under ``budget``, with explicit overrides."""
-    if budget not in BUDGETS:
-        raise MbbenchError(f"unknown budget {budget!r}; known: {', '.join(BUDGETS)}")
-    settings = {**BUDGETS[budget], **{k: v for k, v in overrides.items() if v is not None}}
-    return TrainingSpec(algorithm, backend=backend, **settings)
 
 
 def dataset_task(data: Trajectories) -> Task:
@@ -142,10 +122,13 @@ def run_downstream(
     force: bool = False,
     progress: bool = True,
     max_memory_gb: float | None = None,
+    reuse: Sequence[str | Path] = (),
     report: Callable[[str], None] = print,
 ) -> list[ResultRow]:
     """Produce every (method, dataset, algorithm, seed) downstream row; return them (rows
-    already stored with status ok are served from the store unless ``force``)."""
+    already stored with status ok are served from the store unless ``force``). ``reuse``:
+    other results stores (the budget ladder's ``budget.jsonl``) whose trained policies are
+    taken, not retrained, where their keys match."""
     specs = [spec_for(a, budget, backend, steps=steps, eval_every=eval_every,
                       eval_episodes=eval_episodes) for a in algorithms]
     methods = list(dict.fromkeys(methods))
@@ -180,7 +163,8 @@ def run_downstream(
                         plans.append(plan)
     needed = {k for p in plans if p.row.error is None
               for k in [p.multi, *(key for _, key in p.kept + p.oracle)]}
-    outcomes = {k: policies.get(k) for k in needed}
+    others = [PolicyStore(path) for path in reuse]
+    outcomes = {k: policies.get(k) or policies.adopt(k, others) for k in needed}
     pending = [policies.resumable(jobs[k]) for k in sorted(needed) if outcomes[k] is None]
     if pending:
         report(f"training {len(pending)} policies ({len(needed) - len(pending)} already "

@@ -7,7 +7,9 @@ therefore identified by what decides it (the dataset's sha256, the sha256 of its
 rows, the training spec and the seed), and its learning curve is written to
 ``<results>.policies/<key>.json`` atomically as soon as it is trained. An interrupted campaign
 resumes with the policies that are missing, each from its last checkpoint (``<key>.partial.pt``,
-the torch backend's trainer state); failures are not kept, so a rerun retries them.
+the torch backend's trainer state); failures are not kept, so a rerun retries them. A store can
+take a policy another store already trained under the same key (:meth:`PolicyStore.adopt`):
+the budget ladder's Multi and true-behaviour policies are those of the long downstream budget.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -53,6 +56,16 @@ class PolicyStore:
 
     def put(self, key: str, result: dict[str, Any]) -> None:
         write_json_atomic(self.path(key), result)
+
+    def adopt(self, key: str, others: Sequence[PolicyStore]) -> dict[str, Any] | None:
+        """The policy ``key`` from the first of ``others`` that has it, copied into this
+        store (so the store stays complete without them), or None."""
+        for other in others:
+            result = other.get(key)
+            if result is not None:
+                self.put(key, result)
+                return result
+        return None
 
     def partial(self, key: str) -> Path:
         """Where an unfinished policy's trainer state waits for the next run."""
