@@ -168,6 +168,10 @@ def test_the_board_keeps_each_budget_in_its_own_table_and_never_averages_across(
     assert "### BC on the clusters of oracle, 20 steps" in section
     assert "### BC on the clusters of oracle, 40 steps" in section
     assert section.count("| **average** |") == 2
+    gaps = [r.downstream["uni_star"]["score"] - r.downstream["multi"]["score"]
+            for r in short + long]
+    assert (f"| BC | oracle | toy | 20: {gaps[0]:+.3f}, Uni* ahead on {int(gaps[0] > 0)}/1; "
+            f"40: {gaps[1]:+.3f}, Uni* ahead on {int(gaps[1] > 0)}/1 |") in section
     with pytest.raises(MbbenchError, match="different budgets \\(20, 40 steps\\)"):
         board._mean_cell({"toy": short + long}, ["toy"], "multi")
     (row,) = long

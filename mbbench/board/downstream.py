@@ -89,6 +89,7 @@ def downstream_section(rows: Sequence[ResultRow], rebuilds: Collection[str] = ()
              "mixes budgets. Below each table: the final score, the mean of the last three "
              "checkpoints and the best checkpoint of the Multi, Uni* and Oracle Uni* policies "
              "(mean over seeds), so a curve that swings at its end shows.", ""]
+    lines += _budget_comparison(groups)
     for (algorithm, method, budget, on_rebuild), tasks in sorted(
             groups.items(), key=lambda kv: _order(kv[0])):
         example = next(iter(tasks.values()))[0].training
@@ -168,6 +169,41 @@ def _mean_cell(tasks: dict[str, list[ResultRow]], names: Sequence[str], headline
                            + ", ".join(f"{b:,}" for b in budgets) + " steps) is not a score")
     means = [_scores(tasks[t], headline).mean() for t in names]
     return f"{np.mean(means):.3f}"
+
+
+def _budget_comparison(groups: dict[tuple[str, str, int, bool], dict[str, list[ResultRow]]]
+                       ) -> list[str]:
+    """Does the verdict survive a longer budget? Per (algorithm, clustering) trained at more
+    than one budget: Uni* - Multi at each budget, over the tasks that every budget has (one
+    table row; no average over tasks that only some budgets have)."""
+    budgets: dict[tuple[str, str], list[tuple[int, bool]]] = defaultdict(list)
+    for algorithm, method, budget, on_rebuild in groups:
+        budgets[(algorithm, method)].append((budget, on_rebuild))
+    body = []
+    for (algorithm, method), found in sorted(budgets.items(),
+                                             key=lambda kv: _order((*kv[0], 0, False))):
+        if len(found) < 2:
+            continue
+        found.sort()
+        shared = set.intersection(*(set(groups[(algorithm, method, *b)]) for b in found))
+        if not shared:
+            continue
+        names = sorted(shared, key=lambda t: (domain_rank(domain_of(t)), t))
+        cells = []
+        for budget, on_rebuild in found:
+            tasks = groups[(algorithm, method, budget, on_rebuild)]
+            gains = [_scores(tasks[t], "uni_star").mean() - _scores(tasks[t], "multi").mean()
+                     for t in names]
+            cells.append(f"{budget:,}{' (rebuilds)' if on_rebuild else ''}: "
+                         f"{np.mean(gains):+.3f}, Uni* ahead on {sum(g > 0 for g in gains)}"
+                         f"/{len(gains)}")
+        body.append([_label(algorithm), method, ", ".join(names), "; ".join(cells)])
+    if not body:
+        return []
+    return ["### Does the verdict survive a longer budget?", "",
+            "Uni* - Multi (mean over the tasks) at each budget an algorithm and clustering "
+            "were trained at, over the tasks every one of those budgets has.", "",
+            *table(["algorithm", "clusters of", "tasks", "Uni* - Multi by budget"], body), ""]
 
 
 def _verdict(tasks: dict[str, list[ResultRow]], names: Sequence[str]) -> str:
