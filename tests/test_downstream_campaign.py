@@ -184,8 +184,8 @@ def test_the_board_keeps_each_budget_in_its_own_table_and_never_averages_across(
 @pytest.mark.slow
 def test_downstream_rows_on_a_rebuild_get_tables_of_their_own(tmp_path):
     """Rows on a published rebuild of the current version (another CPU's bytes) are current:
-    their downstream tables say so and name the datasets; their clustering rows (the labels)
-    stay out of the ARI tables, which measure each version itself."""
+    their downstream tables say so and name the datasets; their clustering rows stay out of
+    the ARI tables, which measure each version itself, in a section of their own."""
     import dataclasses
 
     from mbbench.board.page import render_markdown
@@ -214,6 +214,8 @@ def test_downstream_rows_on_a_rebuild_get_tables_of_their_own(tmp_path):
     (board_row,) = board
     assert ari.count("| hopper (standard) |") == 1  # the rebuild's 0.25 is not averaged in
     assert f"| hopper (standard) | {board_row.ari:.3f} |" in ari
+    apart = text.split("## On the rebuilds")[1].split("\n## ")[0]
+    assert "| hopper (standard) | 0.250 |" in apart.split("### ARI: mixed")[1]
 
 
 def test_success_rates_show_beside_the_scores_where_the_env_reports_them():

@@ -17,9 +17,11 @@ from typing import Any
 from mbbench.atomic import write_text_atomic
 from mbbench.board.ari import (
     FIGURE_NAME,
+    FRESH_INTRO,
+    REBUILDS_INTRO,
     Grid,
+    apart_section,
     ari_table,
-    fresh_section,
     k_table,
     paper_table,
     render_figure,
@@ -92,9 +94,9 @@ def stale_reason(row: ResultRow, current: dict[tuple, str],
 
 
 def _board_clustering(rows: Sequence[ResultRow], rebuilds: Collection[str]) -> list[ResultRow]:
-    """The clustering rows of the ARI tables: not the fresh suite's (a section of its own) and
-    not those on a rebuild (the labels of downstream rows there; the board measures each
-    version itself, and the rebuild checks compare the two)."""
+    """The clustering rows of the ARI tables: not the fresh suite's and not those on a rebuild
+    (each a section of its own: the board measures each version itself, and the rebuild
+    checks compare the two)."""
     return [r for r in rows if r.kind == "clustering" and r.preset != "fresh"
             and r.dataset_sha256 not in rebuilds]
 
@@ -184,6 +186,7 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
     # the fresh-data suite is apart from the board: its own section, in no table above it
     fresh = [r for r in rows if r.kind == "clustering" and r.preset == "fresh"]
     rebuilds = rebuild_shas(manifest or {})
+    on_rebuilds = [r for r in rows if r.kind == "clustering" and r.dataset_sha256 in rebuilds]
     rows = _board_clustering(rows, rebuilds)
     if not rows:
         raise MbbenchError("no clustering result rows to build a leaderboard from")
@@ -231,7 +234,9 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
               "the numbers compare methods, not datasets.", ""]
     lines += paper_table(grid) + [""]
     if fresh:
-        lines += fresh_section(Grid(fresh))
+        lines += apart_section("Fresh-data suite", FRESH_INTRO, Grid(fresh))
+    if on_rebuilds:
+        lines += apart_section("On the rebuilds", REBUILDS_INTRO, Grid(on_rebuilds))
     section = downstream_section(downstream, rebuilds)
     if section:
         lines += section
