@@ -218,6 +218,23 @@ def test_downstream_rows_on_a_rebuild_get_tables_of_their_own(tmp_path):
     assert "| hopper (standard) | 0.250 |" in apart.split("### ARI: mixed")[1]
 
 
+def test_a_long_budget_is_also_read_at_the_standard_checkpoint_of_its_curves():
+    """Uni* - Multi at 5,000 steps from a 200k row's own curves: the best cluster there, not
+    the best at the end; a curve without that checkpoint gives nothing."""
+    from types import SimpleNamespace
+
+    from mbbench.board import downstream as board
+
+    def curve(at_5k: float, final: float) -> dict:
+        return {"curve": [{"step": 5_000, "score": at_5k}, {"step": 200_000, "score": final}]}
+
+    row = SimpleNamespace(downstream={"multi": curve(0.2, 0.7),
+                                      "clusters": [curve(0.9, 0.8), curve(0.4, 1.0)]})
+    assert board._gap_at(row, 5_000) == pytest.approx(0.7)
+    assert board._gap_at(row, 200_000) == pytest.approx(0.3)
+    assert board._gap_at(row, 10_000) is None
+
+
 def test_success_rates_show_beside_the_scores_where_the_env_reports_them():
     """TriFinger's policies hold the cube at the goal or not: their cells add the mean success
     rate; a task without success keeps the plain score."""

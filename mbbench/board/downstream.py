@@ -17,6 +17,7 @@ import numpy as np
 
 from mbbench.board.markdown import EMPTY, domain_of, domain_rank, domains, mean_std, table
 from mbbench.errors import MbbenchError
+from mbbench.evaluation.budgets import BUDGETS
 from mbbench.evaluation.downstream import HEADLINES, ORACLE
 from mbbench.evaluation.rows import ResultRow
 from mbbench.evaluation.scores import curve_summary
@@ -24,6 +25,8 @@ from mbbench.figures import pyplot, save_figure
 from mbbench.offline_rl.algorithms import ALGORITHMS
 
 CURVES_FIGURE = "downstream-curves.png"
+#: the standard budget's steps: where a longer budget's curves are read for the comparison
+SHORT = BUDGETS["standard"]["steps"]
 SCATTER_FIGURE = "downstream-vs-ari.png"
 HEADLINE_NAMES = {"multi": "Multi", "uni_star": "Uni*", "uni_offline": "Uni-offline",
                   "oracle_uni_star": "Oracle Uni*"}
@@ -192,18 +195,43 @@ def _budget_comparison(groups: dict[tuple[str, str, int, bool], dict[str, list[R
         cells = []
         for budget, on_rebuild in found:
             tasks = groups[(algorithm, method, budget, on_rebuild)]
-            gains = [_scores(tasks[t], "uni_star").mean() - _scores(tasks[t], "multi").mean()
-                     for t in names]
-            cells.append(f"{budget:,}{' (rebuilds)' if on_rebuild else ''}: "
-                         f"{np.mean(gains):+.3f}, Uni* ahead on {sum(g > 0 for g in gains)}"
-                         f"/{len(gains)}")
+            where = " (rebuilds)" if on_rebuild else ""
+            if budget > SHORT and all(_gap_at(r, SHORT) is not None
+                                      for t in names for r in tasks[t]):
+                cells.append(_gap_cell(f"{SHORT:,}{where}, same policies",
+                                       [np.mean([_gap_at(r, SHORT) for r in tasks[t]])
+                                        for t in names]))
+            cells.append(_gap_cell(f"{budget:,}{where}",
+                                   [_scores(tasks[t], "uni_star").mean()
+                                    - _scores(tasks[t], "multi").mean() for t in names]))
         body.append([_label(algorithm), method, ", ".join(names), "; ".join(cells)])
     if not body:
         return []
     return ["### Does the verdict survive a longer budget?", "",
             "Uni* - Multi (mean over the tasks) at each budget an algorithm and clustering "
-            "were trained at, over the tasks every one of those budgets has.", "",
+            f"were trained at, over the tasks every one of those budgets has. A longer "
+            f"budget's policies also give it at their {SHORT:,}-step checkpoint (\"same "
+            "policies\": the same datasets and checkpoint episodes, Uni* the best cluster "
+            "there).", "",
             *table(["algorithm", "clusters of", "tasks", "Uni* - Multi by budget"], body), ""]
+
+
+def _gap_cell(label: str, gains: Sequence[float]) -> str:
+    return (f"{label}: {np.mean(gains):+.3f}, Uni* ahead on {sum(g > 0 for g in gains)}"
+            f"/{len(gains)}")
+
+
+def _gap_at(row: ResultRow, step: int) -> float | None:
+    """Uni* - Multi of one row at the checkpoint ``step`` of its policies' curves (Uni*: the
+    best cluster there), or None where a curve has no such checkpoint."""
+    def score(entry: dict) -> float | None:
+        return next((p["score"] for p in entry["curve"] if p["step"] == step), None)
+
+    multi = score(row.downstream["multi"])
+    clusters = [score(c) for c in row.downstream["clusters"]]
+    if multi is None or not clusters or None in clusters:
+        return None
+    return max(clusters) - multi
 
 
 def _verdict(tasks: dict[str, list[ResultRow]], names: Sequence[str]) -> str:
