@@ -196,14 +196,11 @@ def _budget_comparison(groups: dict[tuple[str, str, int, bool], dict[str, list[R
         for budget, on_rebuild in found:
             tasks = groups[(algorithm, method, budget, on_rebuild)]
             where = " (rebuilds)" if on_rebuild else ""
-            if budget > SHORT and all(_gap_at(r, SHORT) is not None
-                                      for t in names for r in tasks[t]):
+            early = [[_gap_at(r, SHORT) for r in tasks[t]] for t in names]
+            if budget > SHORT and all(g is not None for task in early for g in task):
                 cells.append(_gap_cell(f"{SHORT:,}{where}, same policies",
-                                       [np.mean([_gap_at(r, SHORT) for r in tasks[t]])
-                                        for t in names]))
-            cells.append(_gap_cell(f"{budget:,}{where}",
-                                   [_scores(tasks[t], "uni_star").mean()
-                                    - _scores(tasks[t], "multi").mean() for t in names]))
+                                       [np.mean(task) for task in early]))
+            cells.append(_gap_cell(f"{budget:,}{where}", _gains(tasks, names)))
         body.append([_label(algorithm), method, ", ".join(names), "; ".join(cells)])
     if not body:
         return []
@@ -234,10 +231,15 @@ def _gap_at(row: ResultRow, step: int) -> float | None:
     return max(clusters) - multi
 
 
+def _gains(tasks: dict[str, list[ResultRow]], names: Sequence[str]) -> np.ndarray:
+    """Per task: Uni* - Multi of its mean scores."""
+    return np.array([_scores(tasks[t], "uni_star").mean() - _scores(tasks[t], "multi").mean()
+                     for t in names])
+
+
 def _verdict(tasks: dict[str, list[ResultRow]], names: Sequence[str]) -> str:
     """One sentence: on how many tasks Uni* beats Multi, and by how much on average."""
-    gains = np.array([_scores(tasks[t], "uni_star").mean() - _scores(tasks[t], "multi").mean()
-                      for t in names])
+    gains = _gains(tasks, names)
     return (f"Uni* beats Multi on {int((gains > 0).sum())} of {len(names)} task(s), by "
             f"{gains.mean():+.3f} on average.")
 
