@@ -143,3 +143,16 @@ def test_bad_settings_are_refused():
         make_method("behaviour-aware-refined", {"split_divergence": -1.0}).validate_params()
     with pytest.raises(MbbenchError, match="relative_divergence"):
         make_method("behaviour-aware-refined", {"relative_divergence": 0}).validate_params()
+
+
+def test_a_split_rejected_once_is_not_proposed_again_for_nearly_the_same_cluster():
+    data = make_toy_dataset(ToyConfig(episodes_per_behaviour=8))
+    method = make_method("behaviour-aware-refined")
+    refinement = Refinement(data, method.settings(data.n_episodes), np.random.default_rng(0),
+                            torch.Generator().manual_seed(0))
+    whole = np.arange(40)
+    refinement.kept_whole.append(whole)
+    assert refinement._judged_whole(whole)
+    assert refinement._judged_whole(np.arange(2, 41))  # two boundary trajectories moved
+    assert not refinement._judged_whole(np.arange(48))  # a cluster of 8 merged in
+    assert not refinement._judged_whole(np.arange(40, 80))

@@ -56,16 +56,21 @@ class StepSample:
 
 
 class ClusterPolicies:
-    """``n_members`` Gaussian policies with MLP means and per-dimension log stds."""
+    """``n_members`` Gaussian policies with MLP means and per-dimension log stds.
+
+    ``fused_adam``: torch's fused Adam kernel instead of its per-parameter loop, 1.2x faster
+    on these small shapes (perf/bench_refinement_fit.py) but not bit-identical, so each method
+    keeps the optimiser its published rows were made with (the refinement fused,
+    pg-kmeans not)."""
 
     def __init__(self, n_members: int, sample: StepSample, hidden: int,
-                 generator: torch.Generator, learning_rate: float):
+                 generator: torch.Generator, learning_rate: float, fused_adam: bool = False):
         self.sample = sample
         self.mean = EnsembleMLP(n_members, sample.states.shape[1], hidden, 2, generator,
                                 out_dim=sample.actions.shape[1])
         self.log_std = torch.nn.Parameter(torch.zeros(n_members, 1, sample.actions.shape[1]))
         self.optimiser = torch.optim.Adam([*self.mean.parameters(), self.log_std],
-                                          lr=learning_rate)
+                                          lr=learning_rate, fused=fused_adam)
 
     @property
     def n_members(self) -> int:

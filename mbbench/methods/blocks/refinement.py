@@ -24,7 +24,8 @@ clusters' policies (one Gaussian behaviour-cloning policy per cluster,
    2-means of its TAATs, then a Policy-Guided 2-means inside it; a half under ``split_min``
    withdraws the proposal. A split stands where the halves' held-out divergence reaches the
    line. A cluster whose split an earlier round rejected is not proposed again while its
-   members stay the same.
+   members stay mostly the same (``_KEPT_WHOLE_OVERLAP`` of them, by Jaccard index): a
+   reassignment that moves a few boundary trajectories does not make a new behaviour.
 
 **The line** between one behaviour and two is relative (:func:`two_behaviour_line`):
 ``relative_divergence`` of the divergence to the nearest *other* cluster, never under
@@ -62,6 +63,11 @@ _FEW_COVERED = 3  # covered trajectories, at least, to judge a pair by its overl
 #: quantile of the fits of that cluster's own held-out trajectories (one in ten of a
 #: cluster's own unseen trajectories fits worse)
 _EXPLAINED = 0.1
+#: a cluster whose members overlap this much (Jaccard index) with one whose split a round
+#: rejected is not proposed again; a merge changes a cluster far more than this (the
+#: smallest cluster it can absorb is ``min_cluster``, 3% of the dataset, into one of about
+#: 1/6), a reassignment's boundary moves far less
+_KEPT_WHOLE_OVERLAP = 0.9
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -98,7 +104,7 @@ class Refinement:
         self.sample = StepSample.of(self.data, self.settings.steps_per_trajectory, self.rng)
         self.taat = taat(self.data)
         self.nearest = np.full(1, np.inf)  # set by every merge, read by the split after it
-        self.kept_whole: set[bytes] = set()  # member sets whose split a round rejected
+        self.kept_whole: list[np.ndarray] = []  # member sets whose split a round rejected
 
     def run(self, labels: np.ndarray) -> np.ndarray:
         """Refined labels 0..K-1 for every trajectory, from the extraction's ``labels``."""
@@ -163,7 +169,7 @@ class Refinement:
         units = 2 * labels
         for c in np.flatnonzero(sizes >= 2 * self.settings.split_min):
             members = np.flatnonzero(labels == c)
-            if members.tobytes() not in self.kept_whole:  # else judged whole already
+            if not self._judged_whole(members):
                 units[members] += self._two_way_taat(members)
         if np.array_equal(units, 2 * labels):  # nothing to propose: no reassignment to pay
             return labels.copy(), np.arange(k)
@@ -261,7 +267,7 @@ class Refinement:
                     cluster[halves[1]] = next_cluster
                     next_cluster += 1
                 else:
-                    self.kept_whole.add(np.flatnonzero(parent[units] == p).tobytes())
+                    self.kept_whole.append(np.flatnonzero(parent[units] == p))
         self.log.append({"step": "split", "decisions": decisions})
         return _compact(cluster[units])
 
@@ -306,9 +312,17 @@ class Refinement:
         np.fill_diagonal(divergence, 0.0)
         return divergence, self.sample.trajectory_means(per_row), test
 
+    def _judged_whole(self, members: np.ndarray) -> bool:
+        """Whether a round rejected the split of a cluster with mostly these members."""
+        for whole in self.kept_whole:
+            shared = np.intersect1d(members, whole, assume_unique=True).size
+            if shared >= _KEPT_WHOLE_OVERLAP * (members.size + whole.size - shared):
+                return True
+        return False
+
     def _policies(self, n_members: int) -> ClusterPolicies:
         return ClusterPolicies(n_members, self.sample, self.settings.hidden, self.generator,
-                               self.settings.learning_rate)
+                               self.settings.learning_rate, fused_adam=True)
 
     def _two_way_taat(self, members: np.ndarray) -> np.ndarray:
         """0/1: a two-way k-means of the members' TAATs."""

@@ -30,7 +30,9 @@ class StateSupport:
         self.n_clusters = n_clusters
         self.logits = EnsembleMLP(1, sample.states.shape[1], hidden, 2, generator,
                                   out_dim=n_clusters)
-        self.optimiser = torch.optim.Adam(self.logits.parameters(), lr=learning_rate)
+        # fused: as the refinement's cluster policies (ClusterPolicies' docstring)
+        self.optimiser = torch.optim.Adam(self.logits.parameters(), lr=learning_rate,
+                                          fused=True)
 
     def fit(self, cluster_of_trajectory: np.ndarray, steps: int, batch_size: int,
             generator: torch.Generator) -> None:
