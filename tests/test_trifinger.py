@@ -76,6 +76,8 @@ def test_controller_parameters_round_trip_and_bad_ones_are_named(tmp_path):
         ControllerParams(grasp="pinch")
     with pytest.raises(MbbenchError, match="kd must be finite"):
         ControllerParams(kd=float("nan"))
+    with pytest.raises(MbbenchError, match="turn must be finite"):
+        ControllerParams(turn=float("inf"))
     (tmp_path / "q.json").write_text('{"format": "mbbench-controller-v1", '
                                      '"params": {"kp": 1.0, "speed": 2}}')
     with pytest.raises(MbbenchError, match="unknown controller parameters.*speed"):
@@ -89,6 +91,18 @@ def test_torques_stay_within_the_limits_and_batch_like_single_rows(push):
     torques = controller(batch)
     assert torques.shape == (2, 9) and np.abs(torques).max() <= TORQUE_LIMIT
     np.testing.assert_allclose(controller(batch[1]), torques[1])
+
+
+@pytest.mark.parametrize("grasp", ["surround", "push"])
+def test_a_turned_layout_is_the_same_layout_rotated_about_the_cube(push, grasp):
+    cube = np.array([[0.02, -0.03, 0.0325]])
+    goal = np.array([[-0.05, 0.04, 0.0325]])
+    plain = CubeController(ControllerParams(grasp=grasp), push.layout, lift_task=False)
+    turned = CubeController(ControllerParams(grasp=grasp, turn=30.0), push.layout,
+                            lift_task=False)
+    angle = np.arctan2(*plain.contact_directions(cube, goal)[..., ::-1].T)
+    angle_turned = np.arctan2(*turned.contact_directions(cube, goal)[..., ::-1].T)
+    np.testing.assert_allclose(np.angle(np.exp(1j * (angle_turned - angle))), np.deg2rad(30.0))
 
 
 @pytest.mark.slow

@@ -65,6 +65,7 @@ class ControllerParams:
     max_force: float = 0.8  # longest spring force per fingertip, N
     force_noise: float = 0.0  # std of the behaviour's own Gaussian force noise, N
     noise_seed: int = 0  # seed of that noise
+    turn: float = 0.0  # rotation of the contact layout about the cube, degrees
 
     def __post_init__(self) -> None:
         if self.grasp not in GRASPS:
@@ -74,6 +75,8 @@ class ControllerParams:
             if not np.isfinite(getattr(self, name)) or getattr(self, name) < 0:
                 raise MbbenchError(f"controller {name} must be finite and >= 0, "
                                    f"got {getattr(self, name)}")
+        if not np.isfinite(self.turn):
+            raise MbbenchError(f"controller turn must be finite, got {self.turn}")
 
 
 def write_params(params: ControllerParams, path: str | Path, extra: dict | None = None) -> None:
@@ -162,6 +165,7 @@ class CubeController:
         else:  # push: all three on the far side from the goal, 40 degrees apart
             away = np.arctan2(cube[:, 1] - goal[:, 1], cube[:, 0] - goal[:, 0])
             angles = self._assign_nearest(away[:, None] + np.deg2rad([-40.0, 0.0, 40.0]))
+        angles = angles + np.deg2rad(self.params.turn)  # the behaviour's own layout
         return np.stack([np.cos(angles), np.sin(angles)], axis=-1)
 
     def _surround_angles(self, cube: np.ndarray) -> np.ndarray:

@@ -1,0 +1,113 @@
+"""Screen candidate TriFinger behaviours before they become a recipe: can the methods tell
+them apart, and do their tiers hold?
+
+Push ``-v0`` collected every behaviour from the same episode seeds (``seed_stride=0``): the
+same cube poses, goals and noise for all six. The goal and the cube's start are most of a
+state's variance and stay put for a whole episode, so every method grouped the episodes by their
+seed, one episode of each behaviour per group, and scored an ARI near 0. This rolls each
+candidate out (controller plus the recipe's N(0, sigma) torque noise) on episode seeds of its
+own (``--same-seeds``: v0's layout, to show the confound), caches each candidate's episodes, and
+on the mixed set prints every candidate's return and success, then the ARI of kmeans-taat,
+pg-kmeans (told K) and pg-kmeans-refined (not told).
+
+Run: python perf/trifinger_screen.py [--task trifinger-push] [--episodes 10] [--same-seeds]
+         [--candidates FILE.json]   ({"name": {"tier": ..., "params": {...}}, ...})
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+
+from mbbench.d4rl_io import read_d4rl_file, write_npz
+from mbbench.data import Trajectories
+from mbbench.evaluation.evaluate import evaluate
+from mbbench.generate.envs import make_env
+from mbbench.generate.rollout import run_episodes
+from mbbench.generate.trifinger_controller import ControllerParams, CubeController
+from mbbench.tasks import TRIFINGER_SIGMA, get_task
+
+#: The Push ``-v1`` candidates: every behaviour its own contact layout (turn), approach height,
+#: damping, grip and force noise (with its own stream), so that they differ from the first step.
+CANDIDATES = {
+    "idle": {"tier": "floor", "params": {"carry": 0.0}},
+    "surround-firm": {"tier": "expert", "params": {"grip": 0.5, "kd": 0.6, "approach": 0.02,
+                                                   "force_noise": 0.05, "noise_seed": 1}},
+    "surround-high": {"tier": "expert", "params": {"grip": 0.15, "kd": 1.2, "approach": 0.045,
+                                                   "turn": 30.0, "kp": 220.0, "max_force": 1.0,
+                                                   "force_noise": 0.1, "noise_seed": 2}},
+    "push-low": {"tier": "intermediate", "params": {"grasp": "push", "carry": 0.9,
+                                                    "grip": 0.35, "approach": 0.012,
+                                                    "kd": 0.3, "force_noise": 0.15,
+                                                    "noise_seed": 3}},
+    "push-wide": {"tier": "intermediate", "params": {"grasp": "push", "carry": 1.4,
+                                                     "turn": -15.0, "grip": 0.1, "kd": 1.0,
+                                                     "approach": 0.035, "force_noise": 0.05,
+                                                     "noise_seed": 4}},
+    "surround-slack": {"tier": "weak", "params": {"carry": 0.4, "grip": 0.05, "kd": 0.2,
+                                                  "turn": -30.0, "approach": 0.03,
+                                                  "max_force": 0.5, "force_noise": 0.2,
+                                                  "noise_seed": 5}},
+    "push-lazy": {"tier": "weak", "params": {"grasp": "push", "carry": 0.25, "grip": 0.6,
+                                             "kd": 1.5, "approach": 0.05, "turn": 15.0,
+                                             "kp": 100.0, "force_noise": 0.0, "noise_seed": 6}},
+}
+FIRST_SEED = 7_000_000  # apart from the recipes' collection and select seeds
+SEED_STRIDE = 10_000  # candidate i's episodes start at FIRST_SEED + i * SEED_STRIDE
+
+
+def rollouts(task_name: str, params: dict, episodes: int, first_seed: int, cache: Path
+             ) -> tuple[Trajectories, float | None]:
+    """One candidate's episodes (cached by task, parameters, seeds and count) and success."""
+    key = hashlib.sha256(json.dumps([task_name, params, episodes, TRIFINGER_SIGMA, first_seed],
+                                    sort_keys=True).encode()).hexdigest()[:16]
+    path, meta = cache / f"{key}.npz", cache / f"{key}.json"
+    if path.exists() and meta.exists():
+        return read_d4rl_file(path), json.loads(meta.read_text())["success_rate"]
+    task = get_task(task_name)
+    env = make_env(task)
+    layout = env.unwrapped.layout
+    env.close()
+    policy = CubeController(ControllerParams(**params), layout,
+                            "desired_goal/object_keypoints" in layout.slices)
+    run = run_episodes(task, policy, first_seed=first_seed, sigma=TRIFINGER_SIGMA, n_envs=1,
+                       n_episodes=episodes, progress=True, desc=str(params)[:40])
+    cache.mkdir(parents=True, exist_ok=True)
+    write_npz(run.data, path)
+    meta.write_text(json.dumps({"params": params, "success_rate": run.success_rate}))
+    return run.data, run.success_rate
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--task", default="trifinger-push")
+    parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--candidates", type=Path)
+    parser.add_argument("--same-seeds", action="store_true",
+                        help="every candidate on the same episode seeds (v0's collection)")
+    parser.add_argument("--cache", type=Path, default=Path("runs/trifinger-screen"))
+    args = parser.parse_args()
+    candidates = (json.loads(args.candidates.read_text()) if args.candidates else CANDIDATES)
+    parts = []
+    for index, (name, spec) in enumerate(candidates.items()):
+        first_seed = FIRST_SEED + (0 if args.same_seeds else index * SEED_STRIDE)
+        data, success = rollouts(args.task, spec["params"], args.episodes, first_seed,
+                                 args.cache)
+        returns = data.episode_returns
+        print(f"{name:16s} {spec['tier']:12s} return {returns.mean():7.1f} +- {returns.std():5.1f}"
+              f"  success {success:.0%}", flush=True)
+        if spec["tier"] != "floor":
+            parts.append(data.with_labels(np.full(data.n_episodes, len(parts))))
+    mixed = Trajectories.concatenate(parts)
+    for method in ("kmeans-taat", "pg-kmeans", "pg-kmeans-refined"):
+        row = evaluate(method, mixed)
+        print(f"{method:18s} ARI {row.ari:.3f}  episode ARI {row.ari_episode:.3f}  "
+              f"K {row.k_estimated}  {row.time_s:.1f} s", flush=True)
+
+
+if __name__ == "__main__":
+    main()
