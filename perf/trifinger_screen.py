@@ -22,6 +22,8 @@ import json
 from pathlib import Path
 
 import numpy as np
+from sklearn.neural_network import MLPClassifier
+from sklearn.preprocessing import StandardScaler
 
 from mbbench.d4rl_io import read_d4rl_file, write_npz
 from mbbench.data import Trajectories
@@ -31,8 +33,8 @@ from mbbench.generate.rollout import run_episodes
 from mbbench.generate.trifinger_controller import ControllerParams, CubeController
 from mbbench.tasks import TRIFINGER_SIGMA, get_task
 
-#: The Push ``-v1`` candidates: every behaviour its own contact layout (turn), approach height,
-#: damping, grip and force noise (with its own stream), so that they differ from the first step.
+#: The first round of Push candidates: every behaviour its own contact layout (turn), approach
+#: height, damping, grip and force noise (with its own stream), so that they differ throughout.
 CANDIDATES = {
     "idle": {"tier": "floor", "params": {"carry": 0.0}},
     "surround-firm": {"tier": "expert", "params": {"grip": 0.5, "kd": 0.6, "approach": 0.02,
@@ -60,10 +62,11 @@ FIRST_SEED = 7_000_000  # apart from the recipes' collection and select seeds
 SEED_STRIDE = 10_000  # candidate i's episodes start at FIRST_SEED + i * SEED_STRIDE
 
 
-def rollouts(task_name: str, params: dict, episodes: int, first_seed: int, cache: Path
-             ) -> tuple[Trajectories, float | None]:
-    """One candidate's episodes (cached by task, parameters, seeds and count) and success."""
-    key = hashlib.sha256(json.dumps([task_name, params, episodes, TRIFINGER_SIGMA, first_seed],
+def rollouts(task_name: str, params: dict, episodes: int, first_seed: int, sigma: float,
+             cache: Path) -> tuple[Trajectories, float | None]:
+    """One candidate's episodes (cached by task, parameters, seeds, noise and count) and
+    success rate."""
+    key = hashlib.sha256(json.dumps([task_name, params, episodes, sigma, first_seed],
                                     sort_keys=True).encode()).hexdigest()[:16]
     path, meta = cache / f"{key}.npz", cache / f"{key}.json"
     if path.exists() and meta.exists():
@@ -74,7 +77,7 @@ def rollouts(task_name: str, params: dict, episodes: int, first_seed: int, cache
     env.close()
     policy = CubeController(ControllerParams(**params), layout,
                             "desired_goal/object_keypoints" in layout.slices)
-    run = run_episodes(task, policy, first_seed=first_seed, sigma=TRIFINGER_SIGMA, n_envs=1,
+    run = run_episodes(task, policy, first_seed=first_seed, sigma=sigma, n_envs=1,
                        n_episodes=episodes, progress=True, desc=str(params)[:40])
     cache.mkdir(parents=True, exist_ok=True)
     write_npz(run.data, path)
@@ -82,11 +85,37 @@ def rollouts(task_name: str, params: dict, episodes: int, first_seed: int, cache
     return run.data, run.success_rate
 
 
+def supervised_accuracy(mixed: Trajectories, train_share: float = 0.7) -> tuple[float, float]:
+    """(step, episode) accuracy of an MLP told the labels, trained on the first ``train_share``
+    of each behaviour's episodes and tested on the rest (an episode by its summed log-odds):
+    how far the behaviours can be told apart at all, whatever a clustering makes of it."""
+    episode = mixed.episode_index
+    rank = np.zeros(mixed.n_episodes)
+    for label in np.unique(mixed.labels):
+        own = np.flatnonzero(mixed.labels == label)
+        rank[own] = np.arange(own.size) / own.size
+    train = rank[episode] < train_share
+    features = np.hstack([mixed.observations, mixed.actions])
+    scaler = StandardScaler().fit(features[train])
+    steps = mixed.step_labels()
+    model = MLPClassifier((128, 128), max_iter=60, random_state=0).fit(
+        scaler.transform(features[train]), steps[train])
+    log_p = np.log(model.predict_proba(scaler.transform(features[~train])) + 1e-9)
+    step_accuracy = float((log_p.argmax(axis=1) == steps[~train]).mean())
+    tested = episode[~train]
+    votes = np.zeros((mixed.n_episodes, log_p.shape[1]))
+    np.add.at(votes, tested, log_p)
+    held = np.unique(tested)
+    return step_accuracy, float((votes[held].argmax(axis=1) == mixed.labels[held]).mean())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--task", default="trifinger-push")
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--candidates", type=Path)
+    parser.add_argument("--sigma", type=float, default=TRIFINGER_SIGMA,
+                        help="the collection's torque noise, Nm")
     parser.add_argument("--same-seeds", action="store_true",
                         help="every candidate on the same episode seeds (v0's collection)")
     parser.add_argument("--cache", type=Path, default=Path("runs/trifinger-screen"))
@@ -96,13 +125,16 @@ def main() -> None:
     for index, (name, spec) in enumerate(candidates.items()):
         first_seed = FIRST_SEED + (0 if args.same_seeds else index * SEED_STRIDE)
         data, success = rollouts(args.task, spec["params"], args.episodes, first_seed,
-                                 args.cache)
+                                 args.sigma, args.cache)
         returns = data.episode_returns
         print(f"{name:16s} {spec['tier']:12s} return {returns.mean():7.1f} +- {returns.std():5.1f}"
               f"  success {success:.0%}", flush=True)
         if spec["tier"] != "floor":
             parts.append(data.with_labels(np.full(data.n_episodes, len(parts))))
     mixed = Trajectories.concatenate(parts)
+    step_accuracy, episode_accuracy = supervised_accuracy(mixed)
+    print(f"told the labels: step accuracy {step_accuracy:.2f}, episode accuracy "
+          f"{episode_accuracy:.2f} (chance {1 / len(parts):.2f})", flush=True)
     for method in ("kmeans-taat", "pg-kmeans", "pg-kmeans-refined"):
         row = evaluate(method, mixed)
         print(f"{method:18s} ARI {row.ari:.3f}  episode ARI {row.ari_episode:.3f}  "
