@@ -138,6 +138,25 @@ def test_the_line_between_one_and_two_behaviours_scales_with_the_dataset():
     assert pair_lines(far[:2, :2], np.zeros(2, bool), settings)[0, 1] == 0.04
 
 
+def test_few_trajectories_get_more_sampled_steps_each():
+    """A dataset of few trajectories is sampled until it holds 60,000 steps in all, so a
+    held-out policy fits more than a few hundred rows; large datasets keep 64 per trajectory."""
+    method = make_method("behaviour-aware-refined")
+    assert method.settings(240).steps_per_trajectory == 250
+    assert method.settings(600).steps_per_trajectory == 100
+    assert method.settings(937).steps_per_trajectory == 65
+    assert method.settings(3000).steps_per_trajectory == 64
+    assert make_method("behaviour-aware-refined", {"refine_min_sampled_steps": 0}
+                       ).settings(240).steps_per_trajectory == 64
+    assert make_method("behaviour-aware-refined", {"refine_steps_per_trajectory": 0}
+                       ).settings(240).steps_per_trajectory == 0  # every step stays every step
+    data = make_toy_dataset(ToyConfig(episodes_per_behaviour=8))
+    sample = Refinement(data, make_method("behaviour-aware-refined", {
+        "refine_min_sampled_steps": 100 * data.n_episodes}).settings(data.n_episodes),
+        np.random.default_rng(0), torch.Generator().manual_seed(0)).sample
+    assert np.all(np.diff(sample.starts) == np.minimum(100, np.diff(data.episode_starts)))
+
+
 def test_bad_settings_are_refused():
     with pytest.raises(MbbenchError, match="split_divergence"):
         make_method("behaviour-aware-refined", {"split_divergence": -1.0}).validate_params()

@@ -39,6 +39,12 @@ class RefinementConfig:
         Adam step size of the cluster policies.
     refine_steps_per_trajectory : int
         Random steps of each trajectory the policies learn from and are judged on (0: all).
+    refine_min_sampled_steps : int
+        Fewest sampled steps in all: on a dataset of few trajectories the per-trajectory count
+        rises to ``ceil(refine_min_sampled_steps / trajectories)``, because a held-out policy
+        fit to a few hundred rows overfits and its divergences become close to chance (the
+        measurements: docs/refinement.md). 60,000 leaves every dataset of more than 937
+        trajectories at ``refine_steps_per_trajectory``; 0 turns the rule off.
     min_cluster, min_cluster_share : int, float
         Fewest trajectories of a cluster, as a count and as a share of the dataset's (the
         larger applies); smaller clusters are dissolved and their trajectories reassigned.
@@ -73,6 +79,7 @@ class RefinementConfig:
     refine_batch_size: int = 256
     refine_learning_rate: float = 1e-3
     refine_steps_per_trajectory: int = 64
+    refine_min_sampled_steps: int = 60_000
     min_cluster: int = 5
     min_cluster_share: float = 0.03
     split_min: int = 20
@@ -91,6 +98,7 @@ class RefinementConfig:
         "refine_batch_size": POSITIVE_INT,
         "refine_learning_rate": [Interval(float, 0, closed="neither")],
         "refine_steps_per_trajectory": [Interval(int, 0)],
+        "refine_min_sampled_steps": [Interval(int, 0)],
         "min_cluster": [Interval(int, 2)],
         "min_cluster_share": [Interval(float, 0, 1)],
         "split_min": [Interval(int, 2)],
@@ -114,6 +122,14 @@ class RefinementConfig:
                                "decisions": refinement.log})
         return labels
 
+    def sampled_steps_per_trajectory(self, n_episodes: int) -> int:
+        """Sampled steps per trajectory: the configured count, raised on small datasets until
+        the sample holds ``refine_min_sampled_steps`` (0, every step, stays 0)."""
+        if self.refine_steps_per_trajectory == 0:
+            return 0
+        floor = -(-self.refine_min_sampled_steps // max(n_episodes, 1))
+        return max(self.refine_steps_per_trajectory, floor)
+
     def settings(self, n_episodes: int) -> RefineSettings:
         """The refinement's settings for a dataset of ``n_episodes`` trajectories."""
         return RefineSettings(
@@ -121,7 +137,7 @@ class RefinementConfig:
             steps=self.refine_steps, test_steps=self.refine_test_steps,
             hidden=self.refine_hidden, batch_size=self.refine_batch_size,
             learning_rate=self.refine_learning_rate,
-            steps_per_trajectory=self.refine_steps_per_trajectory,
+            steps_per_trajectory=self.sampled_steps_per_trajectory(n_episodes),
             min_cluster=max(self.min_cluster, int(np.ceil(self.min_cluster_share * n_episodes))),
             split_min=self.split_min, split_divergence=self.split_divergence,
             merge_divergence=self.merge_divergence,
