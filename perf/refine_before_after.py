@@ -5,7 +5,9 @@ The refined method's extraction is behaviour-aware's, with the same seed, so it 
 (dataset, seed); its labels are cached as ``.npy`` under ``--cache`` (no pickle). Then the
 refinement runs on them under each setting, timed, and one JSON line per (dataset, seed) goes to
 ``--out`` with K and episode-level ARI of the extraction and of every setting, and each
-setting's time beside the extraction's.
+setting's time beside the extraction's. ``--extractions-from RESULTS`` takes the extraction from
+a results store's behaviour-aware rows instead (their stored labels; the refined method's
+extraction is the same), so a campaign already run costs no extraction.
 
 Run: python perf/refine_before_after.py ID[,ID2] --seeds 0,1 --out runs/refine.jsonl \
          --setting before='{"support_weighted": false}' --setting after='{}'
@@ -22,12 +24,29 @@ import numpy as np
 
 from mbbench import catalog
 from mbbench.atomic import atomic_path, write_text_atomic
-from mbbench.methods import make_method
+from mbbench.evaluation.labels import LabelStore
+from mbbench.evaluation.results import ResultStore
+from mbbench.methods import available_methods, make_method
 from mbbench.metrics import adjusted_rand_index
 
 
-def extraction(dataset_id: str, data, seed: int, cache: Path) -> tuple[np.ndarray, float | None]:
-    """behaviour-aware's labels for ``seed`` (cached) and its time when run now."""
+def stored_extractions(results: Path | None) -> dict[tuple[str, int], np.ndarray]:
+    """(dataset id, seed) -> labels of the ok behaviour-aware rows of ``results`` (the latest)."""
+    if results is None:
+        return {}
+    cls = available_methods()["behaviour-aware"]
+    defaults = {k: v for k, v in cls.param_defaults().items() if k not in cls.runtime_params}
+    store, labels = ResultStore(results), LabelStore(results)
+    return {(row.dataset, row.seed): labels.load(row) for row in store.read()
+            if row.method == "behaviour-aware" and row.status == "ok" and labels.has(row)
+            and row.params == defaults}
+
+
+def extraction(dataset_id: str, data, seed: int, cache: Path,
+               stored: dict[tuple[str, int], np.ndarray]) -> tuple[np.ndarray, float | None]:
+    """behaviour-aware's labels for ``seed`` (stored or cached) and its time when run now."""
+    if (dataset_id, seed) in stored:
+        return stored[dataset_id, seed], None
     path = cache / f"{dataset_id.replace('/', '_')}-seed{seed}.npy"
     if path.exists():
         return np.load(path, allow_pickle=False), None
@@ -51,14 +70,17 @@ def main() -> None:
     parser.add_argument("--setting", action="append", required=True,
                         help="NAME=JSON params of behaviour-aware-refined (repeatable)")
     parser.add_argument("--cache", default="runs/refine-extractions", type=Path)
+    parser.add_argument("--extractions-from", type=Path, metavar="RESULTS",
+                        help="take behaviour-aware's stored labels from this results store")
     parser.add_argument("--out", required=True, type=Path)
     args = parser.parse_args()
+    stored = stored_extractions(args.extractions_from)
     settings = dict(item.split("=", 1) for item in args.setting)
     lines = args.out.read_text().splitlines() if args.out.exists() else []
     for dataset_id in args.datasets.split(","):
         data = catalog.load_dataset(dataset_id)
         for seed in (int(s) for s in args.seeds.split(",")):
-            extracted, took = extraction(dataset_id, data, seed, args.cache)
+            extracted, took = extraction(dataset_id, data, seed, args.cache, stored)
             row = {"dataset": dataset_id, "seed": seed, "extraction": score(data.labels, extracted),
                    "extraction_s": None if took is None else round(took, 1)}
             for name, params in settings.items():

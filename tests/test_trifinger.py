@@ -78,6 +78,11 @@ def test_controller_parameters_round_trip_and_bad_ones_are_named(tmp_path):
         ControllerParams(kd=float("nan"))
     with pytest.raises(MbbenchError, match="turn must be finite"):
         ControllerParams(turn=float("inf"))
+    for fingers in ("0", "013", "001"):
+        with pytest.raises(MbbenchError, match="two or three distinct fingers"):
+            ControllerParams(fingers=fingers)
+    with pytest.raises(MbbenchError, match="min_contacts 3 exceeds the 2 fingers"):
+        ControllerParams(fingers="12", min_contacts=3)
     (tmp_path / "q.json").write_text('{"format": "mbbench-controller-v1", '
                                      '"params": {"kp": 1.0, "speed": 2}}')
     with pytest.raises(MbbenchError, match="unknown controller parameters.*speed"):
@@ -103,6 +108,26 @@ def test_a_turned_layout_is_the_same_layout_rotated_about_the_cube(push, grasp):
     angle = np.arctan2(*plain.contact_directions(cube, goal)[..., ::-1].T)
     angle_turned = np.arctan2(*turned.contact_directions(cube, goal)[..., ::-1].T)
     np.testing.assert_allclose(np.angle(np.exp(1j * (angle_turned - angle))), np.deg2rad(30.0))
+
+
+@pytest.mark.parametrize("grasp", ["surround", "push"])
+def test_a_two_finger_grasp_rests_its_third_finger(push, grasp):
+    """The finger left out holds its rest pose with no grip or carry force; the pair's
+    contacts are opposite (a pinch) or 40 degrees apart on the far side from the goal."""
+    controller = CubeController(ControllerParams(grasp=grasp, fingers="02"), push.layout,
+                                lift_task=False)
+    obs, _ = push.reset(seed=2)
+    target, feedforward = controller.plan(obs[None])
+    np.testing.assert_allclose(target[0, 1], controller.rest_tips[1])
+    assert not feedforward[0, 1].any() and not controller.last_contacts[0, 1]
+    cube = np.array([[0.02, -0.03, 0.0325]])
+    goal = np.array([[-0.05, 0.04, 0.0325]])
+    first, _, third = controller.contact_directions(cube, goal)[0]
+    apart = np.degrees(np.arccos(np.clip(first @ third, -1, 1)))
+    assert apart == pytest.approx(180.0 if grasp == "surround" else 40.0)
+    if grasp == "push":  # both contacts face away from the goal
+        away = (cube - goal)[0, :2]
+        assert first @ away > 0 and third @ away > 0
 
 
 @pytest.mark.slow

@@ -18,9 +18,12 @@ cube's centre and a carry force toward the goal (fading within ``reach`` of it).
 The behaviours differ in how they act, not only how well: the grasp (``surround``: contacts
 120 degrees apart, turned to lie nearest the fingers' workspaces; ``push``: all three on the
 cube's far side from the goal), the gains, the forces (grip and carry: how hard and how fast),
-the lift (Lift's carry rises to a share ``lift`` of the goal's height) and a force noise of their
+the lift (Lift's carry rises to a share ``lift`` of the goal's height), a force noise of their
 own (``force_noise``, N per axis, from a seeded generator, so a collection is still fixed by
-its seeds). Lift's goal orientation is not controlled: the grasp carries the cube's position.
+its seeds) and which fingers take part (``fingers``: a two-finger grasp pinches the cube from
+opposite sides, or pushes with two contacts, while the third finger holds its rest pose all
+episode, so its joints and torques tell the behaviours apart wherever the cube is). Lift's goal
+orientation is not controlled: the grasp carries the cube's position.
 """
 
 from __future__ import annotations
@@ -66,10 +69,18 @@ class ControllerParams:
     force_noise: float = 0.0  # std of the behaviour's own Gaussian force noise, N
     noise_seed: int = 0  # seed of that noise
     turn: float = 0.0  # rotation of the contact layout about the cube, degrees
+    fingers: str = "012"  # the fingers that take part; the others hold their rest pose
 
     def __post_init__(self) -> None:
         if self.grasp not in GRASPS:
             raise MbbenchError(f"controller grasp must be one of {GRASPS}, got {self.grasp!r}")
+        if (not isinstance(self.fingers, str) or len(set(self.fingers)) != len(self.fingers)
+                or not set(self.fingers) <= set("012") or len(self.fingers) < 2):
+            raise MbbenchError("controller fingers must be two or three distinct fingers of "
+                               f"'012', got {self.fingers!r}")
+        if self.min_contacts > len(self.fingers):
+            raise MbbenchError(f"controller min_contacts {self.min_contacts} exceeds the "
+                               f"{len(self.fingers)} fingers taking part ({self.fingers!r})")
         for name in ("kp", "kd", "grip", "carry", "reach", "approach", "max_force",
                      "force_noise"):
             if not np.isfinite(getattr(self, name)) or getattr(self, name) < 0:
@@ -150,6 +161,7 @@ class CubeController:
         self.rest_tips = self.model.tip_positions(REST_JOINTS)
         #: each finger's direction from the arena's centre
         self.finger_angles = np.arctan2(self.rest_tips[:, 1], self.rest_tips[:, 0])
+        self.active = np.isin(np.arange(3), [int(f) for f in params.fingers])
         self._rng = np.random.default_rng(params.noise_seed)
 
     def _goal(self, obs: np.ndarray) -> np.ndarray:
@@ -159,8 +171,11 @@ class CubeController:
         return self.layout.take(obs, "desired_goal/object_position")
 
     def contact_directions(self, cube: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """[n, 3 fingers, 2]: unit xy directions from the cube's centre to each contact."""
-        if self.params.grasp == "surround":  # 120 degrees apart, turned to be reachable
+        """[n, 3 fingers, 2]: unit xy directions from the cube's centre to each contact (a
+        resting finger's is its own direction, unused)."""
+        if not self.active.all():
+            angles = self._pair_angles(cube, goal)
+        elif self.params.grasp == "surround":  # 120 degrees apart, turned to be reachable
             angles = self._surround_angles(cube)
         else:  # push: all three on the far side from the goal, 40 degrees apart
             away = np.arctan2(cube[:, 1] - goal[:, 1], cube[:, 0] - goal[:, 0])
@@ -180,6 +195,29 @@ class CubeController:
         cost = np.linalg.norm(points - self.rest_tips[None, None, :, :2], axis=-1).sum(-1)
         walled = np.linalg.norm(points, axis=-1).max(axis=-1) > REACHABLE_RADIUS
         return angles[(cost + walled).argmin(axis=1)]
+
+    def _pair_angles(self, cube: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """[n, 3] contact angles of a two-finger grasp: ``surround`` pinches the cube from
+        opposite sides (the pair turned, in steps of 5 degrees, to put the contacts nearest
+        the two fingertips' rest positions, off the wall); ``push`` puts both on the far side
+        from the goal, 40 degrees apart, each finger on its nearer one."""
+        pair = np.flatnonzero(self.active)
+        angles = np.broadcast_to(self.finger_angles, (cube.shape[0], 3)).copy()
+        if self.params.grasp == "surround":
+            turns = np.deg2rad(np.arange(0.0, 360.0, 5.0))[:, None] + np.array([0.0, np.pi])
+            reach = CUBE_HALF_WIDTH + self.params.approach
+            points = cube[:, None, None, :2] + reach * np.stack(
+                [np.cos(turns), np.sin(turns)], axis=-1)[None]  # [n, m, 2, 2]
+            cost = np.linalg.norm(points - self.rest_tips[None, None, pair, :2], axis=-1).sum(-1)
+            walled = np.linalg.norm(points, axis=-1).max(axis=-1) > REACHABLE_RADIUS
+            angles[:, pair] = turns[(cost + walled).argmin(axis=1)]
+        else:
+            away = np.arctan2(cube[:, 1] - goal[:, 1], cube[:, 0] - goal[:, 0])
+            options = away[:, None, None] + np.deg2rad([[-20.0, 20.0], [20.0, -20.0]])[None]
+            gap = np.angle(np.exp(1j * (options - self.finger_angles[pair])))  # [n, 2, 2]
+            best = np.abs(gap).sum(axis=-1).argmin(axis=1)
+            angles[:, pair] = options[np.arange(cube.shape[0]), best]
+        return angles
 
     def _assign_nearest(self, angles: np.ndarray) -> np.ndarray:
         """Give each finger the contact angle closest to its own side (of the 6 orderings)."""
@@ -206,7 +244,8 @@ class CubeController:
         side = (from_centre * directions).sum(axis=-1)
         at_cube = ((side > 0.5 * CUBE_HALF_WIDTH)
                    & (np.linalg.norm(from_centre, axis=-1) < CUBE_HALF_WIDTH + 1.5 * p.approach)
-                   & (tips[..., 2] < cube_z + 0.5 * CUBE_HALF_WIDTH))
+                   & (tips[..., 2] < cube_z + 0.5 * CUBE_HALF_WIDTH)
+                   & self.active)
         # elsewhere: over the approach point first, then down beside the cube
         over = np.linalg.norm(tips[..., :2] - outside, axis=-1) < 0.75 * p.approach
         height = np.where(over | at_cube, cube_z, cube_z + CUBE_HALF_WIDTH + p.approach)
@@ -227,6 +266,7 @@ class CubeController:
         carry = p.carry * offset / np.maximum(distance, p.reach)
         feedforward = p.grip * inward + carry[:, None, :]
         feedforward[~pressing] = 0.0
+        target[:, ~self.active] = self.rest_tips[~self.active]  # a resting finger stays put
         self.last_contacts = pressing  # [n, 3], for diagnostics and tests
         return target, feedforward
 
