@@ -24,8 +24,7 @@ def test_it_estimates_k_and_shares_the_refinements_settings():
     assert not cls.needs_k
     refined = set(get_method("behaviour-aware-refined").param_defaults())
     own = set(cls.param_defaults())
-    assert own - refined == {"initial_clusters"}
-    assert {name for name in own if name.startswith("refine_")} <= refined
+    assert own <= refined  # every setting is the refinement's, initial_clusters included
 
 
 def test_a_dataset_smaller_than_the_initial_k_is_clustered():

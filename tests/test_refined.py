@@ -53,6 +53,21 @@ def test_a_spurious_cluster_is_merged_and_a_tiny_one_dissolved(easy_toy):
     assert adjusted_rand_index(easy_toy.labels, labels) == 1.0
 
 
+@pytest.mark.slow
+def test_a_collapsed_extraction_restarts_from_taat_kmeans(easy_toy, monkeypatch):
+    """An extraction that finds one cluster leaves the relative line no scale: the refinement
+    starts from pg-kmeans-refined's TAAT k-means instead, and recovers the six behaviours."""
+    from mbbench.methods.behaviour_aware.method import BehaviourAware
+
+    monkeypatch.setattr(BehaviourAware, "fit_predict",
+                        lambda self, data, n_clusters=None, seed=0: np.zeros(data.n_episodes,
+                                                                             dtype=np.int64))
+    labels = make_method("behaviour-aware-refined").fit_predict(easy_toy, seed=1)
+    np.testing.assert_array_equal(
+        labels, make_method("pg-kmeans-refined").fit_predict(easy_toy, seed=1))
+    assert adjusted_rand_index(easy_toy.labels, labels) == 1.0
+
+
 def merge_once(data, labels, seed=0):
     """One merge step of the refinement on ``labels``: (merged labels, its log record)."""
     method = make_method("behaviour-aware-refined")

@@ -112,13 +112,14 @@ def test_a_turned_layout_is_the_same_layout_rotated_about_the_cube(push, grasp):
 
 @pytest.mark.parametrize("grasp", ["surround", "push"])
 def test_a_two_finger_grasp_rests_its_third_finger(push, grasp):
-    """The finger left out holds its rest pose with no grip or carry force; the pair's
+    """The finger left out holds its rest pose (raised by rest_lift) with no grip or carry
+    force; the pair's
     contacts are opposite (a pinch) or 40 degrees apart on the far side from the goal."""
-    controller = CubeController(ControllerParams(grasp=grasp, fingers="02"), push.layout,
-                                lift_task=False)
+    controller = CubeController(ControllerParams(grasp=grasp, fingers="02", rest_lift=0.04),
+                                push.layout, lift_task=False)
     obs, _ = push.reset(seed=2)
     target, feedforward = controller.plan(obs[None])
-    np.testing.assert_allclose(target[0, 1], controller.rest_tips[1])
+    np.testing.assert_allclose(target[0, 1], controller.rest_tips[1] + [0, 0, 0.04])
     assert not feedforward[0, 1].any() and not controller.last_contacts[0, 1]
     cube = np.array([[0.02, -0.03, 0.0325]])
     goal = np.array([[-0.05, 0.04, 0.0325]])

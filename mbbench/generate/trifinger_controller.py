@@ -21,8 +21,9 @@ cube's far side from the goal), the gains, the forces (grip and carry: how hard 
 the lift (Lift's carry rises to a share ``lift`` of the goal's height), a force noise of their
 own (``force_noise``, N per axis, from a seeded generator, so a collection is still fixed by
 its seeds) and which fingers take part (``fingers``: a two-finger grasp pinches the cube from
-opposite sides, or pushes with two contacts, while the third finger holds its rest pose all
-episode, so its joints and torques tell the behaviours apart wherever the cube is). Lift's goal
+opposite sides, or pushes with two contacts, while the third finger holds its rest pose, or
+``rest_lift`` above it, all episode, so its joints and torques tell the behaviours apart
+wherever the cube is). Lift's goal
 orientation is not controlled: the grasp carries the cube's position.
 """
 
@@ -70,6 +71,7 @@ class ControllerParams:
     noise_seed: int = 0  # seed of that noise
     turn: float = 0.0  # rotation of the contact layout about the cube, degrees
     fingers: str = "012"  # the fingers that take part; the others hold their rest pose
+    rest_lift: float = 0.0  # height above its rest position a resting finger is held at, m
 
     def __post_init__(self) -> None:
         if self.grasp not in GRASPS:
@@ -82,7 +84,7 @@ class ControllerParams:
             raise MbbenchError(f"controller min_contacts {self.min_contacts} exceeds the "
                                f"{len(self.fingers)} fingers taking part ({self.fingers!r})")
         for name in ("kp", "kd", "grip", "carry", "reach", "approach", "max_force",
-                     "force_noise"):
+                     "force_noise", "rest_lift"):
             if not np.isfinite(getattr(self, name)) or getattr(self, name) < 0:
                 raise MbbenchError(f"controller {name} must be finite and >= 0, "
                                    f"got {getattr(self, name)}")
@@ -266,7 +268,8 @@ class CubeController:
         carry = p.carry * offset / np.maximum(distance, p.reach)
         feedforward = p.grip * inward + carry[:, None, :]
         feedforward[~pressing] = 0.0
-        target[:, ~self.active] = self.rest_tips[~self.active]  # a resting finger stays put
+        resting = self.rest_tips[~self.active] + np.array([0.0, 0.0, p.rest_lift])
+        target[:, ~self.active] = resting  # a resting finger stays put
         self.last_contacts = pressing  # [n, 3], for diagnostics and tests
         return target, feedforward
 

@@ -12,37 +12,20 @@ from typing import ClassVar
 import numpy as np
 
 from mbbench.data import Trajectories
-from mbbench.features import taat
 from mbbench.methods.base import ClusteringMethod
-from mbbench.methods.blocks.kmeans import single_thread_kmeans
 from mbbench.methods.blocks.refinement_config import RefinementConfig
-from mbbench.methods.constraints import Interval
 
 
 @dataclass
 class PGKMeansRefined(RefinementConfig, ClusteringMethod):
-    """TAAT k-means from a generous K, then the policy refinement; estimates K.
-
-    Parameters
-    ----------
-    initial_clusters : int
-        K of the first TAAT k-means, above any number of behaviours expected (the benchmark's
-        datasets hold 6); the refinement merges what belongs together. The refinement's own
-        hyperparameters are documented on ``RefinementConfig``.
-    """
+    """TAAT k-means from a generous K (``initial_clusters``), then the policy refinement;
+    estimates K. The hyperparameters are documented on ``RefinementConfig``."""
 
     name = "pg-kmeans-refined"
 
-    initial_clusters: int = 12
-
     runtime_params: ClassVar[tuple[str, ...]] = ("diagnostics",)
-    parameter_constraints: ClassVar[dict] = {
-        **RefinementConfig.parameter_constraints,
-        "initial_clusters": [Interval(int, 1)],
-    }
+    parameter_constraints: ClassVar[dict] = RefinementConfig.parameter_constraints
 
     def fit_predict(self, data: Trajectories, n_clusters: int | None = None, seed: int = 0
                     ) -> np.ndarray:
-        k = min(self.initial_clusters, data.n_episodes)
-        first = single_thread_kmeans(taat(data), k, 10, seed)
-        return self.refine(data, first, seed)
+        return self.refine(data, self.taat_start(data, seed), seed)

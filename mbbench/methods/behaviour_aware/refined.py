@@ -1,11 +1,16 @@
 """``behaviour-aware-refined``: the paper's extraction, then the policy refinement of
 :mod:`mbbench.methods.blocks.refinement` (absorb, reassign, split, merge), which fixes the
-clusters and their number. It estimates K and is never told it."""
+clusters and their number. It estimates K and is never told it. An extraction that finds a
+single cluster leaves the refinement's relative line no scale (only the fallback line, which a
+split of six behaviours in one cluster did not reach on the toy and on fresh Humanoid): the
+refinement then starts from ``pg-kmeans-refined``'s TAAT k-means instead."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import ClassVar
+
+import numpy as np
 
 from mbbench.methods.behaviour_aware.config import BehaviourAwareConfig
 from mbbench.methods.behaviour_aware.method import BehaviourAware
@@ -29,4 +34,7 @@ class BehaviourAwareRefined(RefinementConfig, BehaviourAware):
     }
 
     def fit_predict(self, data, n_clusters=None, seed=0):
-        return self.refine(data, super().fit_predict(data, n_clusters, seed), seed)
+        first = super().fit_predict(data, n_clusters, seed)
+        if np.unique(first).size == 1:
+            first = self.taat_start(data, seed)
+        return self.refine(data, first, seed)

@@ -13,6 +13,8 @@ import torch
 
 from mbbench.atomic import write_json_atomic
 from mbbench.data import Trajectories
+from mbbench.features import taat
+from mbbench.methods.blocks.kmeans import single_thread_kmeans
 from mbbench.methods.blocks.refinement import Refinement, RefineSettings
 from mbbench.methods.constraints import NONE, POSITIVE_INT, Interval, OfType
 
@@ -67,6 +69,11 @@ class RefinementConfig:
         overlap of the two clusters' state densities (a state classifier's odds), so that one
         behaviour whose episodes end in two regions of the state space stays one. False: the
         unweighted test, with which the board's earlier rows were made (docs/refinement.md).
+    initial_clusters : int
+        K of the TAAT k-means a refinement starts from when it has no first clustering to
+        refine: ``pg-kmeans-refined`` always, ``behaviour-aware-refined`` where the extraction
+        finds a single cluster (which leaves the relative line no scale). Above any number of
+        behaviours expected (the benchmark's datasets hold 6); the merges bring it down.
     diagnostics : str or None
         Folder for ``refinement.json``: every round's decisions and their evidence.
     """
@@ -87,6 +94,7 @@ class RefinementConfig:
     merge_divergence: float = 0.04
     relative_divergence: float = 0.3
     support_weighted: bool = True
+    initial_clusters: int = 12
     diagnostics: str | None = None
 
     parameter_constraints: ClassVar[dict] = {
@@ -106,8 +114,14 @@ class RefinementConfig:
         "merge_divergence": [Interval(float, 0, closed="neither")],
         "relative_divergence": [Interval(float, 0, closed="neither")],
         "support_weighted": [OfType(bool)],
+        "initial_clusters": POSITIVE_INT,
         "diagnostics": [OfType(str), NONE],
     }
+
+    def taat_start(self, data: Trajectories, seed: int = 0) -> np.ndarray:
+        """A first clustering from nothing: k-means of the TAATs with ``initial_clusters``."""
+        return single_thread_kmeans(taat(data), min(self.initial_clusters, data.n_episodes),
+                                    10, seed)
 
     def refine(self, data: Trajectories, first: np.ndarray, seed: int = 0) -> np.ndarray:
         """The refinement alone, from given labels (an extraction's, or any clustering's)."""
