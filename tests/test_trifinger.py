@@ -78,6 +78,8 @@ def test_controller_parameters_round_trip_and_bad_ones_are_named(tmp_path):
         ControllerParams(kd=float("nan"))
     with pytest.raises(MbbenchError, match="turn must be finite"):
         ControllerParams(turn=float("inf"))
+    with pytest.raises(MbbenchError, match="rest_reach must be finite"):
+        ControllerParams(rest_reach=float("nan"))
     for fingers in ("0", "013", "001"):
         with pytest.raises(MbbenchError, match="two or three distinct fingers"):
             ControllerParams(fingers=fingers)
@@ -112,14 +114,18 @@ def test_a_turned_layout_is_the_same_layout_rotated_about_the_cube(push, grasp):
 
 @pytest.mark.parametrize("grasp", ["surround", "push"])
 def test_a_two_finger_grasp_rests_its_third_finger(push, grasp):
-    """The finger left out holds its rest pose (raised by rest_lift) with no grip or carry
-    force; the pair's
-    contacts are opposite (a pinch) or 40 degrees apart on the far side from the goal."""
-    controller = CubeController(ControllerParams(grasp=grasp, fingers="02", rest_lift=0.04),
+    """The finger left out holds its rest pose, raised by rest_lift and drawn in toward the
+    arena's axis by a negative rest_reach, with no grip or carry force; the pair's contacts are
+    opposite (a pinch) or 40 degrees apart on the far side from the goal."""
+    controller = CubeController(ControllerParams(grasp=grasp, fingers="02", rest_lift=0.04,
+                                                 rest_reach=-0.03),
                                 push.layout, lift_task=False)
     obs, _ = push.reset(seed=2)
     target, feedforward = controller.plan(obs[None])
-    np.testing.assert_allclose(target[0, 1], controller.rest_tips[1] + [0, 0, 0.04])
+    rest = controller.rest_tips[1]
+    assert target[0, 1, 2] == pytest.approx(rest[2] + 0.04)
+    assert np.linalg.norm(target[0, 1, :2]) == pytest.approx(np.linalg.norm(rest[:2]) - 0.03)
+    assert np.cross(target[0, 1, :2], rest[:2]) == pytest.approx(0.0, abs=1e-12)  # radial
     assert not feedforward[0, 1].any() and not controller.last_contacts[0, 1]
     cube = np.array([[0.02, -0.03, 0.0325]])
     goal = np.array([[-0.05, 0.04, 0.0325]])

@@ -22,8 +22,9 @@ the lift (Lift's carry rises to a share ``lift`` of the goal's height), a force 
 own (``force_noise``, N per axis, from a seeded generator, so a collection is still fixed by
 its seeds) and which fingers take part (``fingers``: a two-finger grasp pinches the cube from
 opposite sides, or pushes with two contacts, while the third finger holds its rest pose, or
-``rest_lift`` above it, all episode, so its joints and torques tell the behaviours apart
-wherever the cube is). Lift's goal
+a point ``rest_lift`` above and ``rest_reach`` out from it, all episode, so its joints and
+torques tell the behaviours apart wherever the cube is: folded up toward its base, a resting
+finger's gravity torques differ from the rest pose's by about 0.45 Nm). Lift's goal
 orientation is not controlled: the grasp carries the cube's position.
 """
 
@@ -72,6 +73,7 @@ class ControllerParams:
     turn: float = 0.0  # rotation of the contact layout about the cube, degrees
     fingers: str = "012"  # the fingers that take part; the others hold their rest pose
     rest_lift: float = 0.0  # height above its rest position a resting finger is held at, m
+    rest_reach: float = 0.0  # and how far out from it, along the finger's own direction, m
 
     def __post_init__(self) -> None:
         if self.grasp not in GRASPS:
@@ -88,8 +90,9 @@ class ControllerParams:
             if not np.isfinite(getattr(self, name)) or getattr(self, name) < 0:
                 raise MbbenchError(f"controller {name} must be finite and >= 0, "
                                    f"got {getattr(self, name)}")
-        if not np.isfinite(self.turn):
-            raise MbbenchError(f"controller turn must be finite, got {self.turn}")
+        for name in ("turn", "rest_reach"):
+            if not np.isfinite(getattr(self, name)):
+                raise MbbenchError(f"controller {name} must be finite, got {getattr(self, name)}")
 
 
 def write_params(params: ControllerParams, path: str | Path, extra: dict | None = None) -> None:
@@ -163,6 +166,8 @@ class CubeController:
         self.rest_tips = self.model.tip_positions(REST_JOINTS)
         #: each finger's direction from the arena's centre
         self.finger_angles = np.arctan2(self.rest_tips[:, 1], self.rest_tips[:, 0])
+        self.finger_directions = np.stack([np.cos(self.finger_angles),
+                                           np.sin(self.finger_angles)], axis=1)
         self.active = np.isin(np.arange(3), [int(f) for f in params.fingers])
         self._rng = np.random.default_rng(params.noise_seed)
 
@@ -269,6 +274,7 @@ class CubeController:
         feedforward = p.grip * inward + carry[:, None, :]
         feedforward[~pressing] = 0.0
         resting = self.rest_tips[~self.active] + np.array([0.0, 0.0, p.rest_lift])
+        resting[:, :2] += p.rest_reach * self.finger_directions[~self.active]
         target[:, ~self.active] = resting  # a resting finger stays put
         self.last_contacts = pressing  # [n, 3], for diagnostics and tests
         return target, feedforward
