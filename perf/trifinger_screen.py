@@ -8,16 +8,18 @@ seed, one episode of each behaviour per group, and scored an ARI near 0. This ro
 candidate out (controller plus the recipe's N(0, sigma) torque noise) on episode seeds of its
 own (``--same-seeds``: v0's layout, to show the confound), caches each candidate's episodes, and
 on the mixed set prints every candidate's return and success, then the ARI of kmeans-taat,
-pg-kmeans (told K) and pg-kmeans-refined (not told).
+pg-kmeans (told K) and pg-kmeans-refined (not told). ``--pairs`` adds kmeans-taat's ARI on
+every pair of candidates alone (told K = 2): which behaviours TAAT can tell apart two at a time.
 
 Run: python perf/trifinger_screen.py [--task trifinger-push] [--episodes 10] [--same-seeds]
-         [--candidates FILE.json]   ({"name": {"tier": ..., "params": {...}}, ...})
+         [--candidates FILE.json] [--pairs]   ({"name": {"tier": ..., "params": {...}}, ...})
 """
 
 from __future__ import annotations
 
 import argparse
 import hashlib
+import itertools
 import json
 from pathlib import Path
 
@@ -119,9 +121,11 @@ def main() -> None:
     parser.add_argument("--same-seeds", action="store_true",
                         help="every candidate on the same episode seeds (v0's collection)")
     parser.add_argument("--cache", type=Path, default=Path("runs/trifinger-screen"))
+    parser.add_argument("--pairs", action="store_true",
+                        help="also kmeans-taat on every pair of candidates alone")
     args = parser.parse_args()
     candidates = (json.loads(args.candidates.read_text()) if args.candidates else CANDIDATES)
-    parts = []
+    parts, names = [], []
     for index, (name, spec) in enumerate(candidates.items()):
         first_seed = FIRST_SEED + (0 if args.same_seeds else index * SEED_STRIDE)
         data, success = rollouts(args.task, spec["params"], args.episodes, first_seed,
@@ -131,6 +135,7 @@ def main() -> None:
               f"  success {success:.0%}", flush=True)
         if spec["tier"] != "floor":
             parts.append(data.with_labels(np.full(data.n_episodes, len(parts))))
+            names.append(name)
     mixed = Trajectories.concatenate(parts)
     step_accuracy, episode_accuracy = supervised_accuracy(mixed)
     print(f"told the labels: step accuracy {step_accuracy:.2f}, episode accuracy "
@@ -139,6 +144,13 @@ def main() -> None:
         row = evaluate(method, mixed)
         print(f"{method:18s} ARI {row.ari:.3f}  episode ARI {row.ari_episode:.3f}  "
               f"K {row.k_estimated}  {row.time_s:.1f} s", flush=True)
+    if args.pairs:
+        for (i, first), (j, second) in itertools.combinations(enumerate(names), 2):
+            pair = Trajectories.concatenate(
+                [parts[i].with_labels(np.zeros(parts[i].n_episodes, int)),
+                 parts[j].with_labels(np.ones(parts[j].n_episodes, int))])
+            print(f"pair {first} / {second}: kmeans-taat episode ARI "
+                  f"{evaluate('kmeans-taat', pair).ari_episode:.3f}", flush=True)
 
 
 if __name__ == "__main__":
