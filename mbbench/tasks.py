@@ -246,36 +246,43 @@ def scripted_recipes(six: tuple[Behaviour, ...], pair: tuple[Behaviour, ...],
                      select_episodes: int) -> dict[str, Recipe]:
     """A scripted task's presets: ``standard`` (six behaviours), ``pair`` (the paper's expert
     and weak) and ``fresh`` (standard's behaviours, other seeds and noise, a third fewer
-    episodes). Every behaviour starts from the same seeds (``seed_stride=0``): a cube's start
-    pose sways an episode's return by +-200 of 750 (Push), so tiers compared on other start
-    states would need several times the episodes to be told apart."""
-    def recipe(behaviours: tuple[Behaviour, ...], transitions: int) -> Recipe:
+    episodes). The pair collects each behaviour from episode seeds of its own: on shared seeds
+    (Push ``pair-v0``) every method grouped the episodes by their seed, whose cube pose and goal
+    are most of a state's variance. The six keep ``standard-v0``'s shared seeds
+    (``seed_stride=0``), on which its tiers were measured, until a six that the methods can tell
+    apart is found (docs/generation.md)."""
+    def recipe(behaviours: tuple[Behaviour, ...], transitions: int, seed_stride: int) -> Recipe:
         # one env per process: the simulator, not the (per-row) controller, sets the pace
         return Recipe("scripted", 0, 0, 0, 0, transitions, TRIFINGER_SIGMA, n_envs=1,
                       collect_envs=1, select_episodes=select_episodes, behaviours=behaviours,
-                      seed_stride=0)
+                      seed_stride=seed_stride)
 
-    standard = recipe(six, six_transitions)
+    standard = recipe(six, six_transitions, seed_stride=0)
     fresh_episodes = max(1, (2 * six_transitions) // (3 * episode_steps))
-    return {"standard": standard, "pair": recipe(pair, pair_transitions),
+    return {"standard": standard, "pair": recipe(pair, pair_transitions, SEED_STRIDE),
             "fresh": fresh_recipe(standard, TRIFINGER_FRESH_SIGMA, fresh_episodes)}
 
 
 #: Push behaviours: fingertip impedance controllers (mbbench.generate.trifinger_controller)
 #: that differ in grasp, gains and forces; the select stage measures their tiers, and
 #: zoo/README.md lists them with their returns and success rates (why these: the screening
-#: there). The pair layout is the paper's: one expert and one weaker behaviour of one grasp.
+#: there). The pair layout is the paper's, one expert and one weaker behaviour: two pinches
+#: whose resting fingers differ (finger 2 held out, finger 1 folded up), so that k-means on
+#: TAAT splits them (perf/trifinger_screen.py --pairs; a same-grasp pair was never split).
 PUSH_IDLE = Behaviour("idle", FLOOR_TIER, (("carry", 0.0),))
-PUSH_EXPERT = Behaviour("surround-fast", "expert")
-PUSH_WEAK = Behaviour("surround-lazy", "weak", (("carry", 0.4),))
+PUSH_PINCH = (("grip", 0.5), ("kd", 1.0))
 PUSH_RECIPES = scripted_recipes(
-    six=(PUSH_IDLE, PUSH_EXPERT,
+    six=(PUSH_IDLE, Behaviour("surround-fast", "expert"),
          Behaviour("surround-stiff", "expert", (("kp", 220.0), ("max_force", 1.0))),
          Behaviour("push-gentle", "intermediate", (("grasp", "push"), ("carry", 0.8))),
          Behaviour("push-fast", "intermediate", (("grasp", "push"), ("carry", 1.8))),
-         PUSH_WEAK,
+         Behaviour("surround-lazy", "weak", (("carry", 0.4),)),
          Behaviour("push-lazy", "weak", (("grasp", "push"), ("carry", 0.25)))),
-    pair=(PUSH_IDLE, PUSH_EXPERT, PUSH_WEAK),
+    pair=(PUSH_IDLE,
+          Behaviour("pinch-01-out", "expert", (("fingers", "01"), *PUSH_PINCH, ("carry", 1.5),
+                                               ("rest_reach", 0.05), ("rest_lift", 0.04))),
+          Behaviour("pinch-02-up", "weak", (("fingers", "02"), *PUSH_PINCH, ("carry", 0.8),
+                                            ("rest_reach", -0.034), ("rest_lift", 0.114)))),
     episode_steps=750, six_transitions=25_000, pair_transitions=45_000, select_episodes=24)
 
 _TRIFINGER_NOTE = (

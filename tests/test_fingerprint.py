@@ -137,8 +137,24 @@ def test_a_fingerprint_is_recorded_only_from_the_published_bytes(tmp_path):
 def test_a_task_without_a_measured_tolerance_is_a_clear_error(tmp_path):
     with pytest.raises(MbbenchError, match="no measured fingerprint tolerance for task 'moon'"):
         fp.tolerance_for("moon", tmp_path / "none.json")
-    fp.record_tolerance("moon", ["a"], [{"max_z": 4.2}, {"max_z": 3.1}], tmp_path / "t.json")
+    fp.record_tolerance("moon", ["a", "b"], [{"max_z": 4.2}, {"max_z": 3.1}], tmp_path / "t.json")
     assert fp.tolerance_for("moon", tmp_path / "t.json") == 4.2
+
+
+def test_measuring_a_new_version_keeps_the_earlier_versions_measurements(tmp_path):
+    """A task's tolerance covers every dataset measured on it: a new version's measurement
+    adds to the old ones (the tolerance only grows), and a dataset measured again replaces its
+    own entry."""
+    path = tmp_path / "t.json"
+    fp.record_tolerance("moon", ["moon/mixed-v0", "moon/noisy-v0"],
+                        [{"max_z": 5.7}, {"max_z": 3.0}], path)
+    fp.record_tolerance("moon", ["moon/mixed-v1"], [{"max_z": 4.1}], path)
+    assert fp.tolerance_for("moon", path) == 5.7
+    fp.record_tolerance("moon", ["moon/mixed-v0"], [{"max_z": 2.0}], path)
+    entry = fp.read_tolerances(path)["moon"]
+    assert entry["datasets"] == ["moon/noisy-v0", "moon/mixed-v1", "moon/mixed-v0"]
+    assert [m["max_z"] for m in entry["measured"]] == [3.0, 4.1, 2.0]
+    assert entry["tolerance"] == 4.1
 
 
 def test_an_equivalent_build_answers_to_the_published_id_and_the_board_counts_its_rows(

@@ -243,11 +243,17 @@ def tolerance_for(task: str, path: str | Path = TOLERANCES_FILE) -> float:
 
 def record_tolerance(task: str, datasets: Sequence[str], measured: Sequence[dict[str, Any]],
                      path: str | Path = TOLERANCES_FILE) -> float:
-    """Keep the largest measured split-half z of ``task``'s datasets as its tolerance."""
+    """Keep the largest measured split-half z of ``task``'s datasets as its tolerance. The
+    measurements of the task's other datasets stay (a new version does not erase what its
+    predecessors measured); a dataset measured again replaces its own."""
     tolerances = read_tolerances(path)
-    tolerance = max(m["max_z"] for m in measured)
-    tolerances[task] = {"tolerance": round(tolerance, 3), "datasets": list(datasets),
-                        "measured": list(measured),
+    earlier = tolerances.get(task, {})
+    kept = {d: m for d, m in zip(earlier.get("datasets", []), earlier.get("measured", []),
+                                 strict=True) if d not in datasets}
+    kept |= dict(zip(datasets, measured, strict=True))
+    tolerance = max(m["max_z"] for m in kept.values())
+    tolerances[task] = {"tolerance": round(tolerance, 3), "datasets": list(kept),
+                        "measured": list(kept.values()),
                         "how": "largest z between random halves of each label's episodes"}
     write_json_atomic(path, {"format": TOLERANCES_FORMAT, "tasks": dict(sorted(
         tolerances.items()))})
