@@ -23,8 +23,9 @@ own (``force_noise``, N per axis, from a seeded generator, so a collection is st
 its seeds) and which fingers take part (``fingers``: a two-finger grasp pinches the cube from
 opposite sides, or pushes with two contacts, while the third finger holds its rest pose, or
 a point ``rest_lift`` above and ``rest_reach`` out from it, all episode, so its joints and
-torques tell the behaviours apart wherever the cube is: folded up toward its base, a resting
-finger's gravity torques differ from the rest pose's by about 0.45 Nm). Lift's goal
+torques tell the behaviours apart wherever the cube is: held out or folded up, a resting
+finger's mean torques differ by up to 0.1 Nm a joint and vary by under 0.002 Nm between
+episodes, measured in docs/generation.md's fifth screen). Lift's goal
 orientation is not controlled: the grasp carries the cube's position.
 """
 
