@@ -167,8 +167,10 @@ class CubeController:
         self.rest_tips = self.model.tip_positions(REST_JOINTS)
         #: each finger's direction from the arena's centre
         self.finger_angles = np.arctan2(self.rest_tips[:, 1], self.rest_tips[:, 0])
-        self.finger_directions = np.stack([np.cos(self.finger_angles),
-                                           np.sin(self.finger_angles)], axis=1)
+        directions = np.stack([np.cos(self.finger_angles), np.sin(self.finger_angles)], axis=1)
+        #: where each finger rests when it takes no part: fixed for the behaviour
+        self.rest_targets = self.rest_tips + np.array([0.0, 0.0, params.rest_lift])
+        self.rest_targets[:, :2] += params.rest_reach * directions
         self.active = np.isin(np.arange(3), [int(f) for f in params.fingers])
         self._rng = np.random.default_rng(params.noise_seed)
 
@@ -274,9 +276,7 @@ class CubeController:
         carry = p.carry * offset / np.maximum(distance, p.reach)
         feedforward = p.grip * inward + carry[:, None, :]
         feedforward[~pressing] = 0.0
-        resting = self.rest_tips[~self.active] + np.array([0.0, 0.0, p.rest_lift])
-        resting[:, :2] += p.rest_reach * self.finger_directions[~self.active]
-        target[:, ~self.active] = resting  # a resting finger stays put
+        target[:, ~self.active] = self.rest_targets[~self.active]  # a resting finger stays put
         self.last_contacts = pressing  # [n, 3], for diagnostics and tests
         return target, feedforward
 
