@@ -1,8 +1,8 @@
 """Can two clusters under the merge test's minimum be judged against each other?
 
-The refinement judges a cluster under ``split_min / 2`` trajectories by the larger clusters'
-held-out policies only (dissolved into them, or kept as a behaviour of its own); two such
-clusters are never compared. This probe measures what a comparison would see. On the
+The refinement judges a cluster under ``judge_min`` (``split_min / 2``) trajectories by the
+larger clusters' held-out policies only (dissolved into them, or kept as a behaviour of its
+own); two such clusters are never compared. This probe measures what a comparison would see. On the
 imbalanced toy (behaviours of 40, 40, 24, 24, 8 and 8 trajectories) it cuts behaviour 2 into
 three fragments of 8, runs one merge step on the planted labels and prints, for every pair of
 small clusters, the held-out advantage both ways round: fragment pairs are one behaviour,

@@ -102,6 +102,39 @@ def test_small_behaviours_of_their_own_stand(easy_toy):
     assert adjusted_rand_index(imbalanced.labels, merged) == 1.0
 
 
+def test_a_small_dataset_splits_off_behaviours_as_small_as_its_cluster_minimum():
+    """Halves need split_min (20) trajectories, or on a small dataset the cluster minimum, so
+    the fresh suite's 8-trajectory behaviours can be split apart; 20 stays on large ones."""
+    method = make_method("behaviour-aware-refined")
+    assert method.settings(144).split_min == 5 and method.settings(240).split_min == 8
+    assert method.settings(3000).split_min == 20
+    assert method.settings(144).judge_min == method.settings(3000).judge_min == 10
+
+
+@pytest.mark.slow
+def test_two_small_behaviours_in_one_cluster_are_split_on_a_small_dataset():
+    """The imbalanced easy toy (144 trajectories) with its two 8-trajectory behaviours as one
+    cluster of 16: under split_min = 20 it could not be proposed (it needs 40). Now its split
+    is judged on every seed and stands on most: held-out policies of 4 trajectories each are
+    noisy judges (measured: 3 of 4 seeds)."""
+    imbalanced = make_toy_dataset(EASY, "imbalanced")
+    joined = np.where(imbalanced.labels == 5, 4, imbalanced.labels)
+    stood = 0
+    for seed in range(4):
+        refinement = Refinement(imbalanced, make_method("behaviour-aware-refined").settings(
+            imbalanced.n_episodes), np.random.default_rng(seed),
+            torch.Generator().manual_seed(seed))
+        labels, policies = refinement.reassign(joined)
+        refinement.merge(labels)  # the scale the split is judged against
+        units, parent = refinement.propose_splits(labels, policies, np.arange(labels.max() + 1))
+        split = refinement.split(units, parent)
+        (verdict,) = [d for d in refinement.log[-1]["decisions"] if d["sizes"] == [8, 8]]
+        stood += verdict["split"]
+        if verdict["split"]:
+            assert adjusted_rand_index(imbalanced.labels, split) == 1.0
+    assert stood >= 3
+
+
 @pytest.mark.slow
 def test_decisions_and_their_evidence_go_to_the_diagnostics(easy_toy, tmp_path):
     planted = easy_toy.labels.copy()

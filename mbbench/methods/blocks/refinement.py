@@ -14,7 +14,7 @@ clusters' policies (one Gaussian behaviour-cloning policy per cluster,
    there (:mod:`mbbench.methods.blocks.state_support`), so one behaviour whose episodes end
    in two regions of the state space does not count as two because each half's policy
    extrapolates badly to the other's states. Clusters closer than their *line*
-   join (average linkage of divergence / line, cut at 1). A cluster under ``split_min / 2``
+   join (average linkage of divergence / line, cut at 1). A cluster under ``judge_min``
    trajectories learns too poor a held-out policy to judge by, so it is judged by the others'
    policies instead: it is dissolved, each trajectory to the cluster whose policy explains it
    best, where at least half its trajectories are explained by some larger cluster's policy
@@ -22,10 +22,12 @@ clusters' policies (one Gaussian behaviour-cloning policy per cluster,
    quantile); otherwise it stands as a behaviour of its own.
 4. **Split.** Every cluster of at least ``2 * split_min`` trajectories is cut in two by a
    2-means of its TAATs, then a Policy-Guided 2-means inside it; a half under ``split_min``
-   withdraws the proposal. A split stands where the halves' held-out divergence reaches the
-   line. A cluster whose split an earlier round rejected is not proposed again while its
-   members stay mostly the same (``_KEPT_WHOLE_OVERLAP`` of them, by Jaccard index): a
-   reassignment that moves a few boundary trajectories does not make a new behaviour.
+   withdraws the proposal (on a small dataset ``split_min`` is the cluster minimum, so that a
+   behaviour as small as the smallest cluster kept can still be split off). A split stands
+   where the halves' held-out divergence reaches the line. A cluster whose split an earlier
+   round rejected is not proposed again while its members stay mostly the same
+   (``_KEPT_WHOLE_OVERLAP`` of them, by Jaccard index): a reassignment that moves a few
+   boundary trajectories does not make a new behaviour.
 
 **The line** between one behaviour and two is relative (:func:`two_behaviour_line`):
 ``relative_divergence`` of the divergence to the nearest *other* cluster, never under
@@ -84,6 +86,7 @@ class RefineSettings:
     steps_per_trajectory: int
     min_cluster: int
     split_min: int
+    judge_min: float
     split_divergence: float
     merge_divergence: float
     relative_divergence: float
@@ -197,7 +200,7 @@ class Refinement:
         # cluster, i.e. "the same"): it never merges by the divergence, nor sets another
         # pair's scale; the larger clusters' policies judge it (:meth:`_judge_small`)
         sizes = np.bincount(labels, minlength=k)
-        small = sizes < self.settings.split_min / 2
+        small = sizes < self.settings.judge_min
         measured, fit, test = self.held_out_divergence(labels, k, read_whole=small[labels])
         divergence = np.maximum(measured, 0)
         lines = pair_lines(divergence, small, self.settings)

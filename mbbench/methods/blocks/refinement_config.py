@@ -53,7 +53,13 @@ class RefinementConfig:
         The share, 3%, is about half the benchmark's smallest behaviour (1/18 of the
         imbalanced variant).
     split_min : int
-        Fewest trajectories of each half of a proposed split.
+        Fewest trajectories of each half of a proposed split; on a dataset so small that the
+        cluster minimum (``min_cluster``, ``min_cluster_share``) is under it, the cluster
+        minimum, so that a behaviour as small as the smallest cluster kept can be split off
+        (fresh imbalanced datasets hold 8-trajectory behaviours, which the held-out test
+        separates: docs/refinement.md). Half of it is the fewest trajectories of a cluster
+        whose own held-out policy judges a merge; smaller ones are judged by the larger
+        clusters' policies.
     relative_divergence : float
         Two clusters (or a split's two halves) count as two behaviours when their held-out
         divergence (nats per step and action dimension) is at least this share of the
@@ -146,14 +152,15 @@ class RefinementConfig:
 
     def settings(self, n_episodes: int) -> RefineSettings:
         """The refinement's settings for a dataset of ``n_episodes`` trajectories."""
+        min_cluster = max(self.min_cluster, int(np.ceil(self.min_cluster_share * n_episodes)))
         return RefineSettings(
             rounds=self.refine_rounds, pg_rounds=self.refine_pg_rounds,
             steps=self.refine_steps, test_steps=self.refine_test_steps,
             hidden=self.refine_hidden, batch_size=self.refine_batch_size,
             learning_rate=self.refine_learning_rate,
             steps_per_trajectory=self.sampled_steps_per_trajectory(n_episodes),
-            min_cluster=max(self.min_cluster, int(np.ceil(self.min_cluster_share * n_episodes))),
-            split_min=self.split_min, split_divergence=self.split_divergence,
+            min_cluster=min_cluster, split_min=min(self.split_min, min_cluster),
+            judge_min=self.split_min / 2, split_divergence=self.split_divergence,
             merge_divergence=self.merge_divergence,
             relative_divergence=self.relative_divergence,
             support_weighted=self.support_weighted)
