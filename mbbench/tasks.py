@@ -245,8 +245,8 @@ def scripted_recipes(six: tuple[Behaviour, ...], pair: tuple[Behaviour, ...],
                      episode_steps: int, six_transitions: int, pair_transitions: int,
                      select_episodes: int) -> dict[str, Recipe]:
     """A scripted task's presets: ``standard`` (six behaviours), ``pair`` (the paper's expert
-    and weak) and ``fresh`` (standard's behaviours, other seeds and noise, a third fewer
-    episodes). The pair collects each behaviour from episode seeds of its own: on shared seeds
+    and weak) and ``fresh`` (the pair's behaviours, the layout on the board, from other seeds
+    under other noise for a third fewer episodes). The pair collects each behaviour from episode seeds of its own: on shared seeds
     (Push ``pair-v0``) every method grouped the episodes by their seed, whose cube pose and goal
     are most of a state's variance. The six keep ``standard-v0``'s shared seeds
     (``seed_stride=0``), on which its tiers were measured, until a six that the methods can tell
@@ -257,10 +257,10 @@ def scripted_recipes(six: tuple[Behaviour, ...], pair: tuple[Behaviour, ...],
                       collect_envs=1, select_episodes=select_episodes, behaviours=behaviours,
                       seed_stride=seed_stride)
 
-    standard = recipe(six, six_transitions, seed_stride=0)
-    fresh_episodes = max(1, (2 * six_transitions) // (3 * episode_steps))
-    return {"standard": standard, "pair": recipe(pair, pair_transitions, SEED_STRIDE),
-            "fresh": fresh_recipe(standard, TRIFINGER_FRESH_SIGMA, fresh_episodes)}
+    paper_pair = recipe(pair, pair_transitions, SEED_STRIDE)
+    fresh_episodes = max(1, (2 * pair_transitions) // (3 * episode_steps))
+    return {"standard": recipe(six, six_transitions, seed_stride=0), "pair": paper_pair,
+            "fresh": fresh_recipe(paper_pair, TRIFINGER_FRESH_SIGMA, fresh_episodes)}
 
 
 #: Push behaviours: fingertip impedance controllers (mbbench.generate.trifinger_controller)

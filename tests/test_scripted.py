@@ -122,7 +122,9 @@ def test_controllers_go_through_the_zoo_per_layout(tmp_path):
     standard = selection_from_zoo(tmp_path / "zoo", "trifinger-push", "standard")
     assert len(standard["policies"]) == 6
     fresh = selection_from_zoo(tmp_path / "zoo", "trifinger-push", "fresh")
-    assert fresh["source"].endswith("(standard preset)")
+    assert fresh["source"].endswith("(pair preset)")  # the layout on the board
+    assert [p["controller"] for p in fresh["policies"]] == [
+        p["controller"] for p in pair["policies"]]
     assert not list((tmp_path / "zoo" / "trifinger-push").glob("*.pt"))
     expert = recipes["pair"].collected[0].name  # in both layouts, one file
     shared = tmp_path / "zoo" / "trifinger-push" / f"trifinger-push-scripted-{expert}.json"

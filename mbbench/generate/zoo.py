@@ -75,6 +75,19 @@ def layout_size(task: str, preset: str) -> int:
     return len(recipe.collected) if recipe is not None and recipe.scripted else len(SLOTS)
 
 
+def policies_preset(task: str, preset: str, presets: list[str]) -> str:
+    """The zoo preset whose policies a preset with none of its own (fresh) collects: for a
+    scripted task the one with the same behaviours (TriFinger's fresh suite is the pair's
+    layout, the one on the board), otherwise the standard one."""
+    recipes = get_task(task).recipes
+    recipe = recipes.get(preset)
+    if recipe is not None and recipe.scripted:
+        for candidate in presets:
+            if candidate in recipes and recipes[candidate].collected == recipe.collected:
+                return candidate
+    return "standard" if "standard" in presets else presets[0]
+
+
 def selection_from_zoo(directory: str | Path, task: str, preset: str) -> dict:
     """The selection record of ``task`` stored in the zoo, every policy file checked."""
     directory = Path(directory)
@@ -83,9 +96,7 @@ def selection_from_zoo(directory: str | Path, task: str, preset: str) -> dict:
     presets = sorted({p["preset"] for p in policies})
     if not policies:
         raise MbbenchError(f"{directory}: the zoo has no policies for task {task!r}")
-    # a preset with no policies of its own (fresh) collects the standard ones
-    source_preset = (preset if preset in presets
-                     else "standard" if "standard" in presets else presets[0])
+    source_preset = preset if preset in presets else policies_preset(task, preset, presets)
     policies = sorted((p for p in policies if p["preset"] == source_preset),
                       key=lambda p: p["label"])
     n_labels = layout_size(task, source_preset)
