@@ -246,11 +246,11 @@ def scripted_recipes(six: tuple[Behaviour, ...], pair: tuple[Behaviour, ...],
                      select_episodes: int) -> dict[str, Recipe]:
     """A scripted task's presets: ``standard`` (six behaviours), ``pair`` (the paper's expert
     and weak) and ``fresh`` (the pair's behaviours, the layout on the board, from other seeds
-    under other noise for a third fewer episodes). The pair collects each behaviour from episode seeds of its own: on shared seeds
-    (Push ``pair-v0``) every method grouped the episodes by their seed, whose cube pose and goal
-    are most of a state's variance. The six keep ``standard-v0``'s shared seeds
-    (``seed_stride=0``), on which its tiers were measured, until a six that the methods can tell
-    apart is found (docs/generation.md)."""
+    under other noise for a third fewer episodes). The pair collects each behaviour from
+    episode seeds of its own: on shared seeds (Push ``pair-v0``) every method grouped the
+    episodes by their seed, whose cube pose and goal are most of a state's variance. The six
+    keep ``standard-v0``'s shared seeds (``seed_stride=0``), on which its tiers were measured,
+    until a six that the methods can tell apart is found (docs/generation.md)."""
     def recipe(behaviours: tuple[Behaviour, ...], transitions: int, seed_stride: int) -> Recipe:
         # one env per process: the simulator, not the (per-row) controller, sets the pace
         return Recipe("scripted", 0, 0, 0, 0, transitions, TRIFINGER_SIGMA, n_envs=1,
