@@ -174,17 +174,21 @@ def test_every_task_has_a_fresh_recipe_with_other_seeds_noise_and_episodes():
     for task in TASKS.values():
         if "standard" not in task.recipes:
             continue
-        standard, fresh = task.recipe("standard"), task.recipe("fresh")
-        assert fresh.exploration_sigma != standard.exploration_sigma
-        assert fresh.algorithm == standard.algorithm and fresh.behaviours == standard.behaviours
-        if not standard.scripted:  # TriFinger's torques take a noise and count of their own
+        # the layout on the board: TriFinger's pair (its six are off the board), else standard
+        layout = task.recipe("pair" if "pair" in task.recipes else "standard")
+        fresh = task.recipe("fresh")
+        assert fresh.exploration_sigma != layout.exploration_sigma
+        assert fresh.algorithm == layout.algorithm and fresh.behaviours == layout.behaviours
+        if not layout.scripted:  # TriFinger's torques take a noise and count of their own
             assert fresh.exploration_sigma == FRESH_SIGMA
             assert fresh.episodes_per_policy == FRESH_EPISODES
         assert 0 < fresh.episodes_per_policy
         ours = {first_episode_seed(label, fresh.collect_seed, fresh.seed_stride)
                 for label in range(6)}
-        board = range(first_episode_seed(0, standard.collect_seed, standard.seed_stride),
-                      first_episode_seed(5, standard.collect_seed, standard.seed_stride)
-                      + SEED_STRIDE)
-        assert not any(seed in board for seed in ours)  # no episode starts where one did
-        assert min(ours) - board[-1] >= 1  # nor within a behaviour's seed range
+        for built in {"standard", "pair"} & set(task.recipes):
+            other = task.recipe(built)
+            board = range(first_episode_seed(0, other.collect_seed, other.seed_stride),
+                          first_episode_seed(5, other.collect_seed, other.seed_stride)
+                          + SEED_STRIDE)
+            assert not any(seed in board for seed in ours)  # no episode starts where one did
+            assert min(ours) - board[-1] >= 1  # nor within a behaviour's seed range
