@@ -10,6 +10,7 @@ from mbbench.errors import MbbenchError
 from mbbench.evaluation import downstream
 from mbbench.evaluation.downstream import HEADLINES, run_downstream
 from mbbench.evaluation.results import ResultStore
+from mbbench.methods import get_method
 
 TINY = {"steps": 40, "eval_every": 20, "eval_episodes": 2}
 
@@ -70,6 +71,21 @@ def test_a_rerun_serves_rows_and_policies_from_the_store(tmp_path, counted):
     assert sum(seed == 1 for _, _, seed in counted) == len(counted) - trained
     assert len(more) == 4
 
+
+
+@pytest.mark.slow
+def test_rows_on_an_older_revision_of_the_method_are_remade(tmp_path, counted, monkeypatch):
+    """When a method's ``revision`` goes up, its clustering runs again and the downstream row
+    on its clusters is made again (the oracle's is served); policies of training sets that
+    came out the same are reused, not retrained."""
+    run(tmp_path)
+    trained = len(counted)
+    monkeypatch.setattr(get_method("kmeans-taat"), "revision", 1)
+    oracle, kmeans = run(tmp_path)
+    assert oracle.cached and not kmeans.cached and kmeans.method_revision == 1
+    assert len(counted) == trained  # the same labels: the same policies, from the store
+    stored = [r for r in ResultStore(tmp_path / "r.jsonl").read() if r.kind == "clustering"]
+    assert [r.method_revision for r in stored] == [0, 1]
 
 @pytest.mark.slow
 def test_an_interrupted_run_resumes_with_the_missing_policies(tmp_path, counted, monkeypatch):

@@ -7,7 +7,7 @@ from mbbench.cli import main
 from mbbench.errors import MbbenchError
 from mbbench.evaluation.clustering import run_clustering
 from mbbench.evaluation.rows import ResultRow
-from mbbench.methods import make_method
+from mbbench.methods import get_method, make_method
 
 #: what a real kmeans-taat row records: its label-shaping hyperparameters
 KMEANS_TAAT_PARAMS = make_method("kmeans-taat").identity_params()[0]
@@ -86,6 +86,21 @@ def test_rows_of_an_older_method_version_are_stale():
     assert "0.900" in text and "0.100" not in text.split("## Stale rows")[0]
     assert "| kmeans-taat | older version of the method | 1 |" in text
 
+
+
+def test_rows_of_an_older_revision_of_the_method_are_stale(monkeypatch):
+    """A row made before the method's ``revision`` went up measured code that no longer runs,
+    though its hyperparameters have the current names: listed as stale, not shown."""
+    monkeypatch.setattr(get_method("kmeans-taat"), "revision", 2)
+
+    def row(seed, revision, ari):
+        return ResultRow(method="kmeans-taat", track="given-k", seed=seed, status="ok",
+                         params=KMEANS_TAAT_PARAMS, dataset="toy", ari=ari, ari_episode=ari,
+                         nmi=1.0, k_estimated=6, k_true=6, time_s=1.0, method_revision=revision)
+
+    text = render_markdown([row(0, 2, 0.9), row(1, 1, 0.1)], figure=None)
+    assert "0.900" in text and "0.100" not in text.split("## Stale rows")[0]
+    assert "| kmeans-taat | older version of the method | 1 |" in text
 
 def test_cli_leaderboard_writes_markdown_and_figure(results, tmp_path, capsys):
     out = tmp_path / "board"

@@ -8,8 +8,9 @@ from mbbench import storage
 from mbbench.cli import main
 from mbbench.errors import MbbenchError
 from mbbench.evaluation.clustering import run_clustering
-from mbbench.evaluation.results import ResultStore
+from mbbench.evaluation.results import ResultStore, latest_rows
 from mbbench.evaluation.rows import ResultRow
+from mbbench.methods import get_method
 
 
 @pytest.mark.slow
@@ -36,6 +37,21 @@ def test_rerun_skips_done_rows_unless_forced(tmp_path):
     run_clustering(["kmeans-taat"], ["toy"], [0], results=results, force=True, progress=False)
     assert len(ResultStore(results).read()) == 4
 
+
+
+def test_rows_of_an_older_revision_are_rerun_and_replaced(tmp_path, monkeypatch):
+    """A method whose ``revision`` went up (a rule rewritten, no hyperparameter added) is rerun
+    where the store holds its older rows; the new row replaces the old, then is served."""
+    results = tmp_path / "r.jsonl"
+    (first,) = run_clustering(["kmeans-taat"], ["toy"], [0], results=results, progress=False)
+    assert first.method_revision == 0
+    monkeypatch.setattr(get_method("kmeans-taat"), "revision", 1)
+    (rerun,) = run_clustering(["kmeans-taat"], ["toy"], [0], results=results, progress=False)
+    assert not rerun.cached and rerun.method_revision == 1
+    (latest,) = latest_rows(ResultStore(results).read())
+    assert latest.method_revision == 1 and latest.identity() == first.identity()
+    (served,) = run_clustering(["kmeans-taat"], ["toy"], [0], results=results, progress=False)
+    assert served.cached
 
 def test_params_change_the_key(tmp_path):
     results = tmp_path / "r.jsonl"

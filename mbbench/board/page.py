@@ -40,7 +40,7 @@ from mbbench.evaluation.results import ResultStore, latest_rows
 from mbbench.evaluation.rows import ResultRow
 from mbbench.generate.manifest import current_entries, equivalent_shas, read_manifest
 from mbbench.layout import ANALYSES_FOLDER
-from mbbench.methods.registry import available_methods
+from mbbench.methods.registry import available_methods, current_revision
 
 OLDER_DATASET = "older dataset version"
 OLDER_METHOD = "older version of the method"
@@ -79,12 +79,15 @@ def stale_reason(row: ResultRow, current: dict[tuple, str],
     """Why ``row`` is stale, or None. ``current``: (task, preset, variant) -> the current
     version's sha256 and its equivalent builds'; ``rebuilds``: the sha256 of the current
     versions' rebuilds, whose rows are current.
-    A clustering row whose hyperparameters are not the names its method has now was made by
-    an older version of it (a setting added or removed since): the board cannot say which
-    setting of the current method it measured, so the rows must be rerun."""
+    A row of an older ``revision`` of its method, or a clustering row whose hyperparameters
+    are not the names its method has now (a setting added or removed since), was made by an
+    older version of the method: the board cannot say what the current method would have
+    measured, so the rows must be rerun."""
     shas = current.get((row.task, row.preset, row.variant))
     if shas is not None and row.dataset_sha256 not in shas | set(rebuilds):
         return OLDER_DATASET
+    if row.method_revision < current_revision(row.method):
+        return OLDER_METHOD
     cls = available_methods().get(row.method)
     if row.kind == "clustering" and cls is not None:
         names = set(cls.param_defaults()) - set(cls.runtime_params)

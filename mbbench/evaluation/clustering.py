@@ -67,7 +67,8 @@ def run_clustering(
     ``shas``: the datasets' sha256 where the caller knows them (a sweep's derived points),
     so they are not hashed again.
 
-    Rows already in ``results`` with status ok are not recomputed unless ``force``, nor are
+    Rows already in ``results`` with status ok are not recomputed unless ``force`` or an
+    older ``revision`` of their method made them (the new row replaces the old), nor are
     rows of jobs the memory watchdog stopped, unless ``max_memory_gb`` is higher than the
     limit they passed (they would pass it again: a resumed sweep does not rerun DBSCAN's 6 GB
     graphs, and without a limit the OS would stop them instead); every new
@@ -91,7 +92,7 @@ def run_clustering(
             for seed in seeds:
                 planned = planned_row(instance, dataset, shas[dataset], seed)
                 cached = done.get(planned.identity())
-                if cached is not None:
+                if cached is not None and cached.method_revision >= cls.revision:
                     cached.cached = True
                     rows.append(cached)
                     continue
@@ -131,7 +132,7 @@ def planned_row(method: ClusteringMethod, dataset: str, sha256: str, seed: int) 
     """The identity-bearing part of the row a job would write (to look it up in the store)."""
     params, _ = method.identity_params()
     return ResultRow(method=method.name, dataset=dataset, seed=seed, params=params,
-                     dataset_sha256=sha256)
+                     dataset_sha256=sha256, method_revision=method.revision)
 
 
 def format_rows(rows: Sequence[ResultRow]) -> str:

@@ -126,7 +126,8 @@ def run_downstream(
     report: Callable[[str], None] = print,
 ) -> list[ResultRow]:
     """Produce every (method, dataset, algorithm, seed) downstream row; return them (rows
-    already stored with status ok are served from the store unless ``force``). ``reuse``:
+    already stored with status ok are served from the store unless ``force``, or unless they
+    were made on the clusters of an older ``revision`` of the method). ``reuse``:
     other results stores (the budget ladder's ``budget.jsonl``) whose trained policies are
     taken, not retrained, where their keys match."""
     specs = [spec_for(a, budget, backend, steps=steps, eval_every=eval_every,
@@ -156,7 +157,8 @@ def run_downstream(
                 for spec in specs:
                     plan = _plan(method, data, dataset, seed, spec, source, min_share, jobs)
                     cached = done.get(plan.row.identity())
-                    if cached is not None:
+                    # a row on the clusters of an older revision of the method is not served
+                    if cached is not None and cached.method_revision >= plan.row.method_revision:
                         cached.cached = True
                         rows.append(cached)
                     else:
@@ -238,6 +240,7 @@ def _plan(method: str, data: Trajectories, dataset: str, seed: int, spec: Traini
     row = ResultRow(method=method, dataset=dataset, seed=int(seed), kind="downstream",
                     params=dict(clustering_row.params) if clustering_row else {},
                     track=clustering_row.track if clustering_row else "oracle",
+                    method_revision=clustering_row.method_revision if clustering_row else 0,
                     dataset_sha256=data.sha256(), task=meta.get("task"),
                     preset=meta.get("preset"), variant=meta.get("variant"),
                     training=training, error=error, **row_provenance(DOWNSTREAM_PACKAGES))

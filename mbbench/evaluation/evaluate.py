@@ -25,7 +25,7 @@ from mbbench.evaluation.labels import labels_sha256
 from mbbench.evaluation.limits import PeakMemory, TimeLimitExceeded, one_thread, time_limit
 from mbbench.evaluation.rows import ResultRow
 from mbbench.methods.base import ClusteringMethod
-from mbbench.methods.registry import get_method
+from mbbench.methods.registry import current_revision, get_method
 from mbbench.metrics import score_labels
 from mbbench.provenance import row_provenance
 
@@ -161,8 +161,9 @@ def failed_job(job: Job, reason: str) -> Outcome:
     """The failed row of a job that produced none itself (its dataset would not load, or its
     worker process died)."""
     name = job.method if isinstance(job.method, str) else job.method.name
+    revision = current_revision(name) if isinstance(job.method, str) else job.method.revision
     row = ResultRow(method=name, dataset=job.dataset, seed=job.seed, params=job.params,
-                    error=reason, **row_provenance())
+                    error=reason, method_revision=revision, **row_provenance())
     return Outcome(row, None)
 
 
@@ -208,7 +209,7 @@ def _base_row(method: ClusteringMethod, data: Trajectories, seed: int) -> Result
         method=method.name, params=params, runtime=runtime, track=method.track,
         dataset=meta.get("id", "in-memory"), dataset_sha256=data.sha256(),
         task=meta.get("task"), preset=meta.get("preset"), variant=meta.get("variant"),
-        seed=int(seed), **row_provenance(),
+        seed=int(seed), method_revision=method.revision, **row_provenance(),
     )
 
 

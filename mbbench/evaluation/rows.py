@@ -55,6 +55,9 @@ class ResultRow:
     # scored (Multi, Uni*, Uni-offline, Oracle Uni*, every cluster's policy and curve)
     training: dict[str, Any] = field(default_factory=dict)
     downstream: dict[str, Any] = field(default_factory=dict)
+    # the clustering method's ``revision`` when the row was made (a downstream row: that of
+    # the method whose clusters it trained on); rows written before revisions existed read 0
+    method_revision: int = 0
     # provenance
     versions: dict[str, str] = field(default_factory=dict)
     git_commit: str | None = None

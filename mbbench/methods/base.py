@@ -34,12 +34,18 @@ class ClusteringMethod:
       every subclass's ``fit_predict`` is wrapped to call it first, so no method repeats it.
     * ``runtime_params``: names of hyperparameters that cannot change the labels (an output
       folder, a device). Result rows keep them apart, out of the measurement's identity.
+    * ``revision``: raised by one whenever a change alters the labels the method returns
+      without adding, removing or renaming a hyperparameter (a rule rewritten, a default
+      kept). Every row records the revision that made it; rows of an older revision are
+      stale on the board and rerun by ``mbbench run`` and ``mbbench downstream``, as rows
+      whose hyperparameter names changed already are.
     """
 
     name: ClassVar[str] = ""
     needs_k: ClassVar[bool] = False
     parameter_constraints: ClassVar[dict[str, list[Constraint]]] = {}
     runtime_params: ClassVar[tuple[str, ...]] = ()
+    revision: ClassVar[int] = 0
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)

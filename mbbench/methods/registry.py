@@ -126,6 +126,13 @@ def available_methods() -> dict[str, type[ClusteringMethod]]:
     return dict(sorted(_REGISTRY.items()))
 
 
+def current_revision(name: str) -> int:
+    """The registered method's ``revision`` (0 for the oracle and unregistered names: their
+    rows have nothing newer to be measured against)."""
+    cls = available_methods().get(name)
+    return cls.revision if cls is not None else 0
+
+
 def get_method(name: str) -> type[ClusteringMethod]:
     methods = available_methods()
     if name not in methods:
