@@ -234,6 +234,23 @@ def test_downstream_rows_on_a_rebuild_get_tables_of_their_own(tmp_path):
     assert "| hopper (standard) | 0.250 |" in apart.split("### ARI: mixed")[1]
 
 
+
+@pytest.mark.slow
+def test_a_domain_of_one_task_gets_no_average_row_of_its_own(tmp_path):
+    """Its average would repeat its task's row (TriFinger Push, alone in its domain); the
+    overall average still covers every task, and a domain of two gets its row."""
+    import dataclasses
+
+    from mbbench.board import downstream as board
+
+    (oracle,) = run(tmp_path, methods=["oracle"])
+    rows = [dataclasses.replace(oracle, task=task, dataset=f"mbbench/{task}/standard-mixed-v0")
+            for task in ("hopper", "walker2d", "door")]
+    section = "\n".join(board.downstream_section(rows))
+    assert "| *locomotion average* |" in section
+    assert "*hand average*" not in section
+    assert section.count("| **average** |") == 1
+
 def test_a_long_budget_is_also_read_at_the_standard_checkpoint_of_its_curves():
     """Uni* - Multi at 5,000 steps from a 200k row's own curves: the best cluster there, not
     the best at the end; a curve without that checkpoint gives nothing."""

@@ -112,7 +112,7 @@ def downstream_section(rows: Sequence[ResultRow], rebuilds: Collection[str] = ()
                          str(len(tasks[task]))])
         for domain in domains():
             members = [t for t in names if domain_of(t) == domain]
-            if members and len(members) < len(names):
+            if 1 < len(members) < len(names):  # a one-task domain's average is that task
                 body.append([f"*{domain} average*", *(_mean_cell(tasks, members, h)
                                                       for h in HEADLINES), ""])
         body.append(["**average**", *(_mean_cell(tasks, names, h) for h in HEADLINES), ""])
