@@ -87,7 +87,6 @@ def test_rows_of_an_older_method_version_are_stale():
     assert "| kmeans-taat | older version of the method | 1 |" in text
 
 
-
 def test_rows_of_an_older_revision_of_the_method_are_stale(monkeypatch):
     """A row made before the method's ``revision`` went up measured code that no longer runs,
     though its hyperparameters have the current names: listed as stale, not shown."""

@@ -40,7 +40,7 @@ from mbbench.evaluation.results import ResultStore, latest_rows
 from mbbench.evaluation.rows import ResultRow
 from mbbench.generate.manifest import current_entries, equivalent_shas, read_manifest
 from mbbench.layout import ANALYSES_FOLDER
-from mbbench.methods.registry import available_methods, current_revision
+from mbbench.methods.registry import available_methods
 
 OLDER_DATASET = "older dataset version"
 OLDER_METHOD = "older version of the method"
@@ -86,9 +86,9 @@ def stale_reason(row: ResultRow, current: dict[tuple, str],
     shas = current.get((row.task, row.preset, row.variant))
     if shas is not None and row.dataset_sha256 not in shas | set(rebuilds):
         return OLDER_DATASET
-    if row.method_revision < current_revision(row.method):
-        return OLDER_METHOD
     cls = available_methods().get(row.method)
+    if cls is not None and row.method_revision < cls.revision:
+        return OLDER_METHOD
     if row.kind == "clustering" and cls is not None:
         names = set(cls.param_defaults()) - set(cls.runtime_params)
         if set(row.params) != names:
