@@ -175,17 +175,70 @@ def test_the_line_between_one_and_two_behaviours_scales_with_the_dataset():
     from mbbench.methods.blocks.refinement import pair_lines, two_behaviour_line
 
     settings = make_method("behaviour-aware-refined").settings(600)
-    assert two_behaviour_line(1.0, settings) == pytest.approx(0.3)
-    assert two_behaviour_line(0.1, settings) == settings.merge_divergence == 0.04
-    assert two_behaviour_line(np.inf, settings) == settings.split_divergence
+    floor = settings.merge_divergence
+    assert two_behaviour_line(1.0, settings, floor) == pytest.approx(0.3)
+    assert two_behaviour_line(0.1, settings, floor) == floor == 0.04
+    assert two_behaviour_line(np.inf, settings, floor) == settings.split_divergence
     far = np.array([[0, 0.15, 1.0], [0.15, 0, 1.1], [1.0, 1.1, 0]])
-    lines = pair_lines(far, np.zeros(3, bool), settings)
+    lines = pair_lines(far, np.zeros(3, bool), settings, floor)
     assert far[0, 1] < lines[0, 1] == pytest.approx(0.3)  # one behaviour
     near = np.where(far > 0.5, 0.2, far)
-    assert near[0, 1] >= pair_lines(near, np.zeros(3, bool), settings)[0, 1]  # two
+    assert near[0, 1] >= pair_lines(near, np.zeros(3, bool), settings, floor)[0, 1]  # two
     # a small cluster sets no scale: with it the only third, the pair falls back to the floor
-    assert pair_lines(far, np.array([False, False, True]), settings)[0, 1] == 0.04
-    assert pair_lines(far[:2, :2], np.zeros(2, bool), settings)[0, 1] == 0.04
+    assert pair_lines(far, np.array([False, False, True]), settings, floor)[0, 1] == floor
+    assert pair_lines(far[:2, :2], np.zeros(2, bool), settings, floor)[0, 1] == floor
+
+
+def test_the_floor_comes_down_only_where_every_cluster_is_close():
+    """The floor is relative_divergence of the median divergence between clusters, within
+    [merge_divergence_min, merge_divergence]: six behaviours as close as the noisy toy's
+    (0.02-0.08 apart) get the bottom, fragments among far-apart behaviours keep the top; small
+    clusters do not count."""
+    from mbbench.methods.blocks.refinement import line_floor
+
+    settings = make_method("behaviour-aware-refined").settings(600)
+    rng = np.random.default_rng(0)
+    close = rng.uniform(0.02, 0.08, (6, 6))
+    close = np.triu(close, 1) + np.triu(close, 1).T
+    assert line_floor(close, np.zeros(6, bool), settings) == settings.merge_divergence_min
+    fragments = np.array([[0, 0.03, 0.8, 0.9], [0.03, 0, 0.7, 1.0], [0.8, 0.7, 0, 0.9],
+                          [0.9, 1.0, 0.9, 0]])
+    assert line_floor(fragments, np.zeros(4, bool), settings) == settings.merge_divergence
+    middle = np.full((3, 3), 0.1) - np.diag(np.full(3, 0.1))
+    assert line_floor(middle, np.zeros(3, bool), settings) == pytest.approx(0.03)
+    small = np.array([False, False, True, True])
+    assert line_floor(fragments, small, settings) == settings.merge_divergence_min
+    assert line_floor(np.zeros((1, 1)), np.zeros(1, bool), settings) == settings.merge_divergence
+
+
+@pytest.fixture(scope="module")
+def noisy_toy():
+    """The toy's noisy variant: its nearest behaviours are 0.022-0.041 apart as held-out
+    policies, one behaviour's halves at most about 0.01 (perf/refine_two_or_one.py)."""
+    return make_toy_dataset(ToyConfig(), "noisy")
+
+
+@pytest.mark.slow
+def test_close_behaviours_over_the_floor_are_split(noisy_toy):
+    """The two nearest behaviours planted as one cluster come apart: under the earlier floor
+    (0.04) the refinement merged further, to K 2-4."""
+    truth = noisy_toy.labels
+    labels = refine(noisy_toy, np.where(truth == 1, 0, truth))
+    assert np.unique(labels).size == 6
+    assert adjusted_rand_index(truth, labels) >= 0.98
+
+
+@pytest.mark.slow
+def test_one_behaviour_in_random_halves_is_joined_over_the_lower_floor(noisy_toy):
+    """The floor is low enough for the noisy toy's behaviours and still above one
+    behaviour's halves: a behaviour cut at random into two clusters is one again."""
+    truth = noisy_toy.labels
+    cut = truth.copy()
+    members = np.flatnonzero(truth == 0)
+    cut[np.random.default_rng(0).choice(members, members.size // 2, replace=False)] = 6
+    labels = refine(noisy_toy, cut)
+    assert np.unique(labels).size == 6
+    assert adjusted_rand_index(truth, labels) >= 0.98
 
 
 def test_few_trajectories_get_more_sampled_steps_each():

@@ -12,6 +12,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from mbbench.data import Trajectories
 from mbbench.methods.behaviour_aware.config import BehaviourAwareConfig
 from mbbench.methods.behaviour_aware.method import BehaviourAware
 from mbbench.methods.blocks.refinement_config import RefinementConfig
@@ -34,7 +35,13 @@ class BehaviourAwareRefined(RefinementConfig, BehaviourAware):
     }
 
     def fit_predict(self, data, n_clusters=None, seed=0):
-        first = super().fit_predict(data, n_clusters, seed)
-        if np.unique(first).size == 1:
-            first = self.taat_start(data, seed)
-        return self.refine(data, first, seed)
+        return self.refine_extraction(data, super().fit_predict(data, n_clusters, seed), seed)
+
+    def refine_extraction(self, data: Trajectories, extracted: np.ndarray, seed: int = 0
+                          ) -> np.ndarray:
+        """The refinement of an extraction's labels, restarted from the TAAT k-means where the
+        extraction found one cluster: what ``fit_predict`` does after the extraction, callable
+        on stored extractions (perf/refine_before_after.py)."""
+        if np.unique(extracted).size == 1:
+            extracted = self.taat_start(data, seed)
+        return self.refine(data, extracted, seed)

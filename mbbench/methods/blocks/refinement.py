@@ -30,10 +30,11 @@ clusters' policies (one Gaussian behaviour-cloning policy per cluster,
    boundary trajectories does not make a new behaviour.
 
 **The line** between one behaviour and two is relative (:func:`two_behaviour_line`):
-``relative_divergence`` of the divergence to the nearest *other* cluster, never under
-``merge_divergence``; ``split_divergence`` where there is no other cluster. It is relative
-because the divergence's scale differs by task; the measurements behind the defaults are in
-``docs/refinement.md``.
+``relative_divergence`` of the divergence to the nearest *other* cluster, never under the
+round's floor (:func:`line_floor`: ``relative_divergence`` of the median divergence between
+clusters, within [``merge_divergence_min``, ``merge_divergence``]); ``split_divergence`` where
+there is no other cluster. It is relative because the divergence's scale differs by task; the
+measurements behind the defaults are in ``docs/refinement.md``.
 
 Rounds repeat until one neither merges nor splits; if ``rounds`` run out first, a last
 reassignment settles the boundaries. Policies learn from, and judge, at most
@@ -89,6 +90,7 @@ class RefineSettings:
     judge_min: float
     split_divergence: float
     merge_divergence: float
+    merge_divergence_min: float
     relative_divergence: float
     support_weighted: bool
 
@@ -107,6 +109,7 @@ class Refinement:
         self.sample = StepSample.of(self.data, self.settings.steps_per_trajectory, self.rng)
         self.taat = taat(self.data)
         self.nearest = np.full(1, np.inf)  # set by every merge, read by the split after it
+        self.floor = self.settings.merge_divergence  # likewise
         self.kept_whole: list[np.ndarray] = []  # member sets whose split a round rejected
 
     def run(self, labels: np.ndarray) -> np.ndarray:
@@ -194,6 +197,7 @@ class Refinement:
         k = int(labels.max()) + 1
         if k == 1:
             self.nearest = np.full(1, np.inf)
+            self.floor = self.settings.merge_divergence
             return labels, np.zeros(1, dtype=np.int64)
         # a cluster under split_min / 2 trajectories learns too poor a policy to judge a merge
         # by (the toy's 8-trajectory behaviours: divergence -0.56 to -0.81 against every
@@ -203,7 +207,8 @@ class Refinement:
         small = sizes < self.settings.judge_min
         measured, fit, test = self.held_out_divergence(labels, k, read_whole=small[labels])
         divergence = np.maximum(measured, 0)
-        lines = pair_lines(divergence, small, self.settings)
+        self.floor = line_floor(divergence, small, self.settings)
+        lines = pair_lines(divergence, small, self.settings, self.floor)
         judged = np.where(small[:, None] | small[None, :], _NEVER, divergence / lines)
         np.fill_diagonal(judged, 0.0)
         tree = linkage(squareform(judged, checks=False), "average")
@@ -217,7 +222,7 @@ class Refinement:
                    initial=np.inf) for c in range(joined.max() + 1)])
         self.log.append({"step": "merge", "sizes": sizes.tolist(),
                          "divergence": np.round(measured, 4).tolist(),
-                         "lines": np.round(lines, 4).tolist(),
+                         "lines": np.round(lines, 4).tolist(), "floor": round(self.floor, 4),
                          "merged_into": joined.tolist(), "small": verdicts})
         return joined[labels], kept
 
@@ -260,7 +265,7 @@ class Refinement:
             halves = np.flatnonzero(parent == p)
             if halves.size == 2:
                 gap = float(divergence[halves[0], halves[1]])
-                line = two_behaviour_line(self.nearest[p], self.settings)
+                line = two_behaviour_line(self.nearest[p], self.settings, self.floor)
                 keep = gap >= line
                 decisions.append({"cluster": int(p), "divergence": round(gap, 4),
                                   "line": round(line, 4),
@@ -332,29 +337,45 @@ class Refinement:
         return single_thread_kmeans(self.taat[members], 2, 4, int(self.rng.integers(2**31 - 1)))
 
 
-def two_behaviour_line(scale: float, settings: RefineSettings) -> float:
+def two_behaviour_line(scale: float, settings: RefineSettings, floor: float) -> float:
     """The held-out divergence from which two clusters count as two behaviours, given the
     divergence to the nearest other behaviour (``scale``): ``relative_divergence`` of it, never
-    under ``merge_divergence``; with nothing to compare against (inf), ``split_divergence``."""
+    under ``floor`` (:func:`line_floor`); with nothing to compare against (inf),
+    ``split_divergence``."""
     if not np.isfinite(scale):
         return settings.split_divergence
-    return max(settings.merge_divergence, settings.relative_divergence * scale)
+    return max(floor, settings.relative_divergence * scale)
 
 
-def pair_lines(divergence: np.ndarray, small: np.ndarray, settings: RefineSettings
-               ) -> np.ndarray:
+def line_floor(divergence: np.ndarray, small: np.ndarray, settings: RefineSettings) -> float:
+    """The floor of a round's lines: ``relative_divergence`` of the median divergence between
+    two clusters (clusters marked ``small`` left out), within [``merge_divergence_min``,
+    ``merge_divergence``]. Where every behaviour is close to the others (the noisy toy's are
+    0.022-0.041 from their nearest) the floor comes down with them; where most clusters are far
+    apart it stays at ``merge_divergence``, so that fragments of one behaviour, which measure
+    a few hundredths apart, still join when the nearest third cluster is another fragment."""
+    large = np.flatnonzero(~small)
+    pairs = divergence[np.ix_(large, large)][np.triu_indices(large.size, 1)]
+    if pairs.size == 0:
+        return settings.merge_divergence
+    scaled = settings.relative_divergence * float(np.median(pairs))
+    return max(settings.merge_divergence_min, min(settings.merge_divergence, scaled))
+
+
+def pair_lines(divergence: np.ndarray, small: np.ndarray, settings: RefineSettings,
+               floor: float) -> np.ndarray:
     """[K, K] the line of every pair of clusters: its scale is the divergence of either one to
     its nearest third cluster; clusters marked ``small`` set no scale. A pair with no third to
-    compare against merges only under ``merge_divergence``."""
+    compare against merges only under ``floor``."""
     k = divergence.shape[0]
-    lines = np.full((k, k), settings.merge_divergence)
+    lines = np.full((k, k), floor)
     to_third = np.where(small[None, :], np.inf, divergence)
     for i, j in zip(*np.triu_indices(k, 1), strict=True):  # K is a handful of clusters
         third = np.ones(k, dtype=bool)
         third[[i, j]] = False
         scale = np.min(np.minimum(to_third[i], to_third[j])[third], initial=np.inf)
         if np.isfinite(scale):
-            lines[i, j] = lines[j, i] = two_behaviour_line(scale, settings)
+            lines[i, j] = lines[j, i] = two_behaviour_line(scale, settings, floor)
     return lines
 
 

@@ -65,8 +65,14 @@ class RefinementConfig:
         divergence (nats per step and action dimension) is at least this share of the
         divergence to the nearest other cluster: the dataset's own scale of "another
         behaviour" (the measurements behind 0.3: docs/refinement.md).
-    merge_divergence : float
-        The line's floor: clusters closer than this always count as one behaviour.
+    merge_divergence, merge_divergence_min : float
+        The range of the line's floor: clusters closer than the floor always count as one
+        behaviour. A round's floor is ``relative_divergence`` of the median divergence between
+        its clusters, within this range: it comes down only where every behaviour is close to
+        the others (the noisy toy's nearest are 0.022-0.041 apart, one behaviour's halves at
+        most about 0.016), and stays at the top where most clusters are far apart, so that
+        fragments of one behaviour (Hammer's fresh noisy data: 0.02-0.06 apart) still join
+        (docs/refinement.md).
     split_divergence : float
         The line where there is no other cluster to take a scale from (a split of the only
         cluster).
@@ -98,6 +104,7 @@ class RefinementConfig:
     split_min: int = 20
     split_divergence: float = 0.12
     merge_divergence: float = 0.04
+    merge_divergence_min: float = 0.02
     relative_divergence: float = 0.3
     support_weighted: bool = True
     initial_clusters: int = 12
@@ -118,6 +125,7 @@ class RefinementConfig:
         "split_min": [Interval(int, 2)],
         "split_divergence": [Interval(float, 0, closed="neither")],
         "merge_divergence": [Interval(float, 0, closed="neither")],
+        "merge_divergence_min": [Interval(float, 0, closed="neither")],
         "relative_divergence": [Interval(float, 0, closed="neither")],
         "support_weighted": [OfType(bool)],
         "initial_clusters": POSITIVE_INT,
@@ -162,5 +170,6 @@ class RefinementConfig:
             min_cluster=min_cluster, split_min=min(self.split_min, min_cluster),
             judge_min=self.split_min / 2, split_divergence=self.split_divergence,
             merge_divergence=self.merge_divergence,
+            merge_divergence_min=self.merge_divergence_min,
             relative_divergence=self.relative_divergence,
             support_weighted=self.support_weighted)
