@@ -21,6 +21,7 @@ Run: python perf/refine_two_or_one.py toy-noisy,toy --seeds 0,1
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 
 import numpy as np
@@ -44,17 +45,9 @@ def joint_gain(refinement: Refinement, units: np.ndarray, pairs: list[tuple[int,
     own.fit(learners, settings.test_steps, settings.batch_size, refinement.generator)
     joint = ClusterPolicies(len(pairs), sample, settings.hidden, refinement.generator,
                             settings.learning_rate, fused_adam=True)
-    rows_of = [np.flatnonzero(np.isin(learners[sample.owner], pair)) for pair in pairs]
-    draws = MemberRows(torch.from_numpy(np.concatenate(rows_of)),
-                       torch.tensor([r.size for r in rows_of]),
-                       torch.tensor(np.cumsum([0] + [r.size for r in rows_of[:-1]])))
-    for _ in range(settings.test_steps):
-        rows = draws.draw(settings.batch_size, refinement.generator)
-        log_prob = joint._log_prob(sample.states[rows], sample.actions[rows])
-        loss = -log_prob.mean(1).sum()
-        joint.optimiser.zero_grad(set_to_none=True)
-        loss.backward()
-        joint.optimiser.step()
+    draws = MemberRows.of_sets([np.flatnonzero(np.isin(learners[sample.owner], pair))
+                                for pair in pairs])
+    joint.fit_draws(draws, settings.test_steps, settings.batch_size, refinement.generator)
     dims = sample.actions.shape[1]
     own_fit = own.trajectory_fit() / dims
     joint_fit = joint.trajectory_fit() / dims
@@ -85,7 +78,7 @@ def measure(data, seed: int) -> dict:
     policies.fit(truth, config.refine_steps * config.refine_pg_rounds, config.refine_batch_size,
                  refinement.generator)
     saved = refinement.settings
-    refinement.settings = type(saved)(**{**saved.__dict__, "split_min": 2})
+    refinement.settings = dataclasses.replace(saved, split_min=2)  # every behaviour proposed
     units, parent = refinement.propose_splits(truth, policies, np.arange(k))
     refinement.settings = saved
     # units are renumbered by _compact; rebuild the sibling numbering 2c / 2c + 1

@@ -213,8 +213,8 @@ def test_the_floor_comes_down_only_where_every_cluster_is_close():
 
 @pytest.fixture(scope="module")
 def noisy_toy():
-    """The toy's noisy variant: its nearest behaviours are 0.022-0.041 apart as held-out
-    policies, one behaviour's halves at most about 0.01 (perf/refine_two_or_one.py)."""
+    """The toy's noisy variant: its nearest behaviours are 0.022-0.050 apart as held-out
+    policies, one behaviour's halves at most about 0.016 (perf/refine_two_or_one.py)."""
     return make_toy_dataset(ToyConfig(), "noisy")
 
 
@@ -278,3 +278,14 @@ def test_a_split_rejected_once_is_not_proposed_again_for_nearly_the_same_cluster
     assert refinement._judged_whole(np.arange(2, 41))  # two boundary trajectories moved
     assert not refinement._judged_whole(np.arange(48))  # a cluster of 8 merged in
     assert not refinement._judged_whole(np.arange(40, 80))
+
+
+def test_member_rows_of_overlapping_sets_draw_each_from_its_own():
+    """A joint policy of two clusters learns from both clusters' rows: members may share rows,
+    and every draw of a member stays inside its set."""
+    from mbbench.methods.blocks.cluster_policies import MemberRows
+
+    sets = [np.array([0, 1, 2]), np.array([2, 3]), np.array([1, 2, 3, 4])]
+    draws = MemberRows.of_sets(sets).draw(200, torch.Generator().manual_seed(0))
+    for member, rows in enumerate(sets):
+        assert set(draws[member].tolist()) == set(rows.tolist())

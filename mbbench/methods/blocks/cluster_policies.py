@@ -93,7 +93,13 @@ class ClusterPolicies:
             generator: torch.Generator) -> None:
         """``steps`` Adam steps; member m learns from the rows of the trajectories assigned to
         it (-1: none). Every step draws ``batch_size`` rows per member."""
-        draws = MemberRows.of(member_of_trajectory[self.sample.owner], self.n_members)
+        self.fit_draws(MemberRows.of(member_of_trajectory[self.sample.owner], self.n_members),
+                       steps, batch_size, generator)
+
+    def fit_draws(self, draws: MemberRows, steps: int, batch_size: int,
+                  generator: torch.Generator) -> None:
+        """:meth:`fit` from given draws, whose members' rows may overlap
+        (:meth:`MemberRows.of_sets`: a policy learned from two clusters together)."""
         for _ in range(steps):
             rows = draws.draw(batch_size, generator)
             log_prob = self._log_prob(self.sample.states[rows], self.sample.actions[rows])
@@ -149,6 +155,13 @@ class MemberRows:
         order = torch.from_numpy(kept[np.argsort(member_of_row[kept], kind="stable")])
         counts = torch.from_numpy(np.bincount(member_of_row[kept], minlength=n_members))
         return cls(order, counts, torch.cumsum(counts, 0) - counts)
+
+    @classmethod
+    def of_sets(cls, row_sets: list[np.ndarray]) -> MemberRows:
+        """Member m draws from ``row_sets[m]``; a row may belong to several members."""
+        counts = np.array([rows.size for rows in row_sets], dtype=np.int64)
+        return cls(torch.from_numpy(np.concatenate(row_sets).astype(np.int64)),
+                   torch.from_numpy(counts), torch.from_numpy(np.cumsum(counts) - counts))
 
     @property
     def present(self) -> torch.Tensor:

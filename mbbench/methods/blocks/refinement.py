@@ -351,7 +351,7 @@ def line_floor(divergence: np.ndarray, small: np.ndarray, settings: RefineSettin
     """The floor of a round's lines: ``relative_divergence`` of the median divergence between
     two clusters (clusters marked ``small`` left out), within [``merge_divergence_min``,
     ``merge_divergence``]. Where every behaviour is close to the others (the noisy toy's are
-    0.022-0.041 from their nearest) the floor comes down with them; where most clusters are far
+    0.022-0.050 from their nearest) the floor comes down with them; where most clusters are far
     apart it stays at ``merge_divergence``, so that fragments of one behaviour, which measure
     a few hundredths apart, still join when the nearest third cluster is another fragment."""
     large = np.flatnonzero(~small)

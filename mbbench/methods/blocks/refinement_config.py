@@ -69,7 +69,7 @@ class RefinementConfig:
         The range of the line's floor: clusters closer than the floor always count as one
         behaviour. A round's floor is ``relative_divergence`` of the median divergence between
         its clusters, within this range: it comes down only where every behaviour is close to
-        the others (the noisy toy's nearest are 0.022-0.041 apart, one behaviour's halves at
+        the others (the noisy toy's nearest are 0.022-0.050 apart, one behaviour's halves at
         most about 0.016), and stays at the top where most clusters are far apart, so that
         fragments of one behaviour (Hammer's fresh noisy data: 0.02-0.06 apart) still join
         (docs/refinement.md).
