@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 from mbbench import catalog
-from mbbench.methods.blocks.cluster_policies import ClusterPolicies, MemberRows
+from mbbench.methods.blocks.cluster_policies import MemberRows
 from mbbench.methods.blocks.refinement import Refinement
 from mbbench.methods.blocks.refinement_config import RefinementConfig
 
@@ -43,8 +43,7 @@ def joint_gain(refinement: Refinement, units: np.ndarray, pairs: list[tuple[int,
     learners = np.where(test, -1, units)
     own = refinement._policies(n_units)
     own.fit(learners, settings.test_steps, settings.batch_size, refinement.generator)
-    joint = ClusterPolicies(len(pairs), sample, settings.hidden, refinement.generator,
-                            settings.learning_rate, fused_adam=True)
+    joint = refinement._policies(len(pairs))  # the refinement's own kind of policies
     draws = MemberRows.of_sets([np.flatnonzero(np.isin(learners[sample.owner], pair))
                                 for pair in pairs])
     joint.fit_draws(draws, settings.test_steps, settings.batch_size, refinement.generator)

@@ -289,3 +289,26 @@ def test_member_rows_of_overlapping_sets_draw_each_from_its_own():
     draws = MemberRows.of_sets(sets).draw(200, torch.Generator().manual_seed(0))
     for member, rows in enumerate(sets):
         assert set(draws[member].tolist()) == set(rows.tolist())
+
+
+def test_shared_trunk_members_differ_only_in_their_heads():
+    """The refinement's policies share one trunk: scoring one member alone gives its slice of
+    the batched pass, and a split's halves start as their cluster's policy with the trunk
+    taken whole (heads by index)."""
+    from mbbench.methods.blocks.cluster_policies import ClusterPolicies, StepSample
+    from mbbench.methods.blocks.networks import SharedTrunkMLP
+
+    generator = torch.Generator().manual_seed(0)
+    net = SharedTrunkMLP(3, 5, 8, 2, generator, out_dim=2)
+    x = torch.randn(3, 4, 5, generator=generator)
+    assert torch.allclose(net.member(1, x[1]), net(x)[1], atol=1e-6)
+    shared = torch.randn(4, 5, generator=generator)
+    assert torch.allclose(net(shared)[2], net.member(2, shared), atol=1e-6)
+    data = make_toy_dataset(ToyConfig(episodes_per_behaviour=4))
+    sample = StepSample.of(data, 16, np.random.default_rng(0))
+    source = ClusterPolicies(3, sample, 8, generator, 1e-3, shared_trunk=True)
+    source.fit(data.labels % 3, 5, 16, generator)
+    halves = ClusterPolicies(2, sample, 8, generator, 1e-3, shared_trunk=True)
+    halves.start_from(source, np.array([2, 2]))
+    fit = source.trajectory_fit()[:, [2, 2]]
+    assert np.allclose(halves.trajectory_fit(), fit, atol=1e-5)

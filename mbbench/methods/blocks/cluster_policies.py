@@ -4,8 +4,9 @@ Shared by pg-kmeans (:mod:`mbbench.baselines.pg_kmeans`) and the refinement of
 behaviour-aware (:mod:`mbbench.methods.blocks.refinement`): both judge a trajectory by how
 likely each cluster's policy makes its actions. States and actions are standardised over the
 dataset; each policy is an MLP mean (:class:`~mbbench.methods.blocks.networks.EnsembleMLP`,
-one member per cluster) with a state-independent log standard deviation per
-action dimension. A trajectory's fit to a policy is the mean log-density of its (sampled) steps.
+one member per cluster, or, for the refinement, :class:`~.networks.SharedTrunkMLP`: one trunk
+and a linear head per cluster) with a state-independent log standard deviation per action
+dimension. A trajectory's fit to a policy is the mean log-density of its (sampled) steps.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import torch
 
 from mbbench.data import Trajectories
 from mbbench.features import standardise
-from mbbench.methods.blocks.networks import EnsembleMLP
+from mbbench.methods.blocks.networks import EnsembleMLP, SharedTrunkMLP
 
 _LOG_2PI = math.log(2 * math.pi)
 
@@ -64,9 +65,11 @@ class ClusterPolicies:
     pg-kmeans not)."""
 
     def __init__(self, n_members: int, sample: StepSample, hidden: int,
-                 generator: torch.Generator, learning_rate: float, fused_adam: bool = False):
+                 generator: torch.Generator, learning_rate: float, fused_adam: bool = False,
+                 shared_trunk: bool = False):
         self.sample = sample
-        self.mean = EnsembleMLP(n_members, sample.states.shape[1], hidden, 2, generator,
+        network = SharedTrunkMLP if shared_trunk else EnsembleMLP
+        self.mean = network(n_members, sample.states.shape[1], hidden, 2, generator,
                                 out_dim=sample.actions.shape[1])
         self.log_std = torch.nn.Parameter(torch.zeros(n_members, 1, sample.actions.shape[1]))
         self.optimiser = torch.optim.Adam([*self.mean.parameters(), self.log_std],
@@ -82,7 +85,8 @@ class ClusterPolicies:
         as their cluster's policy); the optimiser starts afresh."""
         index = torch.from_numpy(np.asarray(members, dtype=np.int64))
         for mine, theirs in zip(self.mean.parameters(), source.mean.parameters(), strict=True):
-            mine.copy_(theirs[index])
+            # a shared trunk's parameters (one member) are taken whole
+            mine.copy_(theirs[index] if mine.shape[0] == index.numel() else theirs)
         self.log_std.copy_(source.log_std[index])
 
     def _log_prob(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:

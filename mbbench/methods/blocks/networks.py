@@ -48,3 +48,31 @@ class EnsembleMLP(torch.nn.Module):
             if i < len(self.weights) - 1:
                 x = torch.relu(x)
         return x
+
+
+class SharedTrunkMLP(torch.nn.Module):
+    """One MLP trunk shared by every member, then a linear head per member: the members
+    differ only in how they read the trunk's features. A member that learns from few rows then
+    generalises as well as one that learns from many, since its features come from all of
+    them (the refinement's held-out test, docs/refinement.md). The interface is
+    :class:`EnsembleMLP`'s."""
+
+    def __init__(self, n_members: int, in_dim: int, hidden: int, layers: int,
+                 generator: torch.Generator, out_dim: int = 1):
+        super().__init__()
+        self.out_dim = out_dim
+        self.trunk = EnsembleMLP(1, in_dim, hidden, layers - 1, generator, out_dim=hidden)
+        self.heads = EnsembleMLP(n_members, hidden, hidden, 0, generator, out_dim=out_dim)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """[M, B, in] (or [B, in]) -> [M, B, out_dim] (or [M, B] for one output)."""
+        members = self.heads.weights[0].shape[0]
+        if x.dim() == 2:
+            x = x.unsqueeze(0).expand(members, -1, -1)
+        features = torch.relu(self.trunk(x.reshape(1, -1, x.shape[-1]))).reshape(
+            members, x.shape[1], -1)
+        return self.heads(features)
+
+    def member(self, m: int, x: torch.Tensor) -> torch.Tensor:
+        """[B, in] -> [B, out_dim]: member ``m`` alone."""
+        return self.heads.member(m, torch.relu(self.trunk.member(0, x)))

@@ -93,6 +93,7 @@ class RefineSettings:
     merge_divergence_min: float
     relative_divergence: float
     support_weighted: bool
+    shared_trunk: bool = False
 
 
 @dataclass
@@ -330,7 +331,8 @@ class Refinement:
 
     def _policies(self, n_members: int) -> ClusterPolicies:
         return ClusterPolicies(n_members, self.sample, self.settings.hidden, self.generator,
-                               self.settings.learning_rate, fused_adam=True)
+                               self.settings.learning_rate, fused_adam=True,
+                               shared_trunk=self.settings.shared_trunk)
 
     def _two_way_taat(self, members: np.ndarray) -> np.ndarray:
         """0/1: a two-way k-means of the members' TAATs."""

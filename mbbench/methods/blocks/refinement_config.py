@@ -86,6 +86,14 @@ class RefinementConfig:
         refine: ``pg-kmeans-refined`` always, ``behaviour-aware-refined`` where the extraction
         finds a single cluster (which leaves the relative line no scale). Above any number of
         behaviours expected (the benchmark's datasets hold 6); the merges bring it down.
+    refine_shared_trunk : bool
+        The cluster policies share one MLP trunk and differ in a linear head each (and their
+        log standard deviations). Separate networks let a large cluster's policy, which
+        learns its features from more trajectories, explain a small cluster's held-out
+        actions better than the small cluster's own policy does, so the held-out test read
+        two behaviours as one (Humanoid's and Ant's fresh data, docs/refinement.md). With
+        the features learned from every cluster, the heads differ by behaviour, not by data.
+        False: a network per cluster, as the board's earlier rows were made.
     diagnostics : str or None
         Folder for ``refinement.json``: every round's decisions and their evidence.
     """
@@ -108,6 +116,7 @@ class RefinementConfig:
     relative_divergence: float = 0.3
     support_weighted: bool = True
     initial_clusters: int = 12
+    refine_shared_trunk: bool = True
     diagnostics: str | None = None
 
     parameter_constraints: ClassVar[dict] = {
@@ -129,6 +138,7 @@ class RefinementConfig:
         "relative_divergence": [Interval(float, 0, closed="neither")],
         "support_weighted": [OfType(bool)],
         "initial_clusters": POSITIVE_INT,
+        "refine_shared_trunk": [OfType(bool)],
         "diagnostics": [OfType(str), NONE],
     }
 
@@ -172,4 +182,4 @@ class RefinementConfig:
             merge_divergence=self.merge_divergence,
             merge_divergence_min=self.merge_divergence_min,
             relative_divergence=self.relative_divergence,
-            support_weighted=self.support_weighted)
+            support_weighted=self.support_weighted, shared_trunk=self.refine_shared_trunk)
