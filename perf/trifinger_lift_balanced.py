@@ -207,10 +207,7 @@ class BalancedLift(CubeController):
         held -= (held * n3).sum(-1, keepdims=True) * n3
         spring[pressing] = held[pressing]
         force = spring + feedforward - s.kd * tip_vel
-        torques = np.empty((obs.shape[0], 9))
-        for row in range(obs.shape[0]):
-            gravity, jac = self.model.gravity_and_jacobians(q[row])
-            torques[row] = gravity + np.einsum("fij,fi->j", jac, force[row])
+        torques = self.model.torques(q, force)
         self.saturated = np.abs(torques) >= TORQUE_LIMIT
         return np.clip(torques, -TORQUE_LIMIT, TORQUE_LIMIT)[0]
 

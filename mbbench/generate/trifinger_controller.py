@@ -151,6 +151,16 @@ class _FingerModel:
                         for f in self.tips])
         return gravity, jac
 
+    def torques(self, q: np.ndarray, force: np.ndarray) -> np.ndarray:
+        """[n, 9] unclipped joint torques ``g(q) + sum_i J_i(q)^T force_i`` for joint angles
+        ``q`` [n, 9] and fingertip forces ``force`` [n, 3 fingers, 3] (pinocchio evaluates
+        one configuration at a time)."""
+        out = np.empty((q.shape[0], 9))
+        for row in range(q.shape[0]):
+            gravity, jac = self.gravity_and_jacobians(q[row])
+            out[row] = gravity + np.einsum("fij,fi->j", jac, force[row])
+        return out
+
     def tip_positions(self, q: np.ndarray) -> np.ndarray:
         self._pin.framesForwardKinematics(self.model, self.data, np.asarray(q, np.float64))
         return np.stack([np.array(self.data.oMf[f].translation) for f in self.tips])
@@ -299,11 +309,7 @@ class CubeController:
         force = spring + feedforward - p.kd * tip_vel
         if p.force_noise:
             force = force + self._rng.normal(0.0, p.force_noise, size=force.shape)
-        torques = np.empty((obs.shape[0], 9))
-        for row in range(obs.shape[0]):  # pinocchio evaluates one configuration at a time
-            gravity, jac = self.model.gravity_and_jacobians(q[row])
-            torques[row] = gravity + np.einsum("fij,fi->j", jac, force[row])
-        torques = np.clip(torques, -TORQUE_LIMIT, TORQUE_LIMIT)
+        torques = np.clip(self.model.torques(q, force), -TORQUE_LIMIT, TORQUE_LIMIT)
         return torques[0] if single else torques
 
 
