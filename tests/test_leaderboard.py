@@ -101,6 +101,20 @@ def test_rows_of_an_older_revision_of_the_method_are_stale(monkeypatch):
     assert "0.900" in text and "0.100" not in text.split("## Stale rows")[0]
     assert "| kmeans-taat | older version of the method | 1 |" in text
 
+def test_downstream_rows_on_an_older_method_versions_clusters_are_stale():
+    """A downstream row trained on the clusters of a method from before a hyperparameter was
+    added measured other clusters than the method makes now: stale, like its clustering row."""
+    from mbbench.board.page import OLDER_METHOD, stale_reason
+
+    def row(params):
+        return ResultRow(method="kmeans-taat", kind="downstream", track="given-k", seed=0,
+                         status="ok", params=params, dataset="toy")
+
+    older = {k: v for k, v in KMEANS_TAAT_PARAMS.items() if k != "n_init"}
+    assert stale_reason(row(older), {}) == OLDER_METHOD
+    assert stale_reason(row(KMEANS_TAAT_PARAMS), {}) is None
+
+
 def test_cli_leaderboard_writes_markdown_and_figure(results, tmp_path, capsys):
     out = tmp_path / "board"
     assert main(["leaderboard", "--results", str(results), "--out", str(out)]) == 0

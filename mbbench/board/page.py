@@ -79,17 +79,18 @@ def stale_reason(row: ResultRow, current: dict[tuple, str],
     """Why ``row`` is stale, or None. ``current``: (task, preset, variant) -> the current
     version's sha256 and its equivalent builds'; ``rebuilds``: the sha256 of the current
     versions' rebuilds, whose rows are current.
-    A row of an older ``revision`` of its method, or a clustering row whose hyperparameters
-    are not the names its method has now (a setting added or removed since), was made by an
-    older version of the method: the board cannot say what the current method would have
-    measured, so the rows must be rerun."""
+    A row of an older ``revision`` of its method, or one whose hyperparameters are not the
+    names its method has now (a setting added or removed since), was made by an older version
+    of the method, or trained on its clusters (a downstream row): the board cannot say what the
+    current method would have measured, so the rows must be rerun (a downstream rerun reuses
+    the stored policies of clusters that came out the same)."""
     shas = current.get((row.task, row.preset, row.variant))
     if shas is not None and row.dataset_sha256 not in shas | set(rebuilds):
         return OLDER_DATASET
     cls = available_methods().get(row.method)
     if cls is not None and row.method_revision < cls.revision:
         return OLDER_METHOD
-    if row.kind == "clustering" and cls is not None:
+    if cls is not None:  # a downstream row records the params of the method it trained on
         names = set(cls.param_defaults()) - set(cls.runtime_params)
         if set(row.params) != names:
             return OLDER_METHOD
