@@ -106,8 +106,8 @@ class PinchLift:
         if self.phase == "place":
             x, y, z, w = self._take(obs, "camera_observation/object_orientation")
             yaw = float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
-            cost, self.pair, self.axis = self._pinch(cube, yaw)
-            if (np.linalg.norm(cube[:2]) < s.place_radius or t >= s.place_steps):
+            _, self.pair, self.axis = self._pinch(cube, yaw)  # the last one placed is kept
+            if np.linalg.norm(cube[:2]) < s.place_radius or t >= s.place_steps:
                 self.phase, self.since = "approach", t
             else:
                 return self.pusher(obs)
