@@ -159,7 +159,7 @@ def _cmd_run(args: argparse.Namespace) -> None:
     from mbbench.methods.base import parse_param_list
     from mbbench.methods.registry import get_method
 
-    names = _method_names(args.method)
+    names = _comma_list(args.method)
     classes = [get_method(name) for name in names]
     params = split_params(classes, parse_param_list(args.param))
     rows = run_clustering(
@@ -171,8 +171,8 @@ def _cmd_run(args: argparse.Namespace) -> None:
     print(f"results: {args.results}")
 
 
-def _method_names(spec: str) -> list[str]:
-    """Method names from ``M`` or ``M1,M2`` (blanks dropped)."""
+def _comma_list(spec: str) -> list[str]:
+    """The items of a comma-separated argument (``M`` or ``M1,M2``; blanks dropped)."""
     return [m.strip() for m in spec.split(",") if m.strip()]
 
 
@@ -182,7 +182,7 @@ def _cmd_downstream(args: argparse.Namespace) -> None:
     from mbbench.methods.base import parse_param_list
     from mbbench.methods.registry import get_method
 
-    names = _method_names(args.method)
+    names = _comma_list(args.method)
     classes = [get_method(name) for name in names if name != ORACLE]
     rows = run_downstream(
         names, catalog.resolve_many(args.dataset),
@@ -307,7 +307,7 @@ def _cmd_demo(args: argparse.Namespace) -> None:
     seeds = args.seeds if args.seeds is not None else (2 if args.toy else 1)
     run_demo(args.out, zoo=args.zoo, episodes=args.episodes, seeds=seeds,
              workers=args.workers, toy=args.toy,
-             methods=_method_names(args.method) if args.method else None)
+             methods=_comma_list(args.method) if args.method else None)
 
 
 def _cmd_generate(args: argparse.Namespace) -> None:
@@ -325,6 +325,15 @@ def _cmd_generate(args: argparse.Namespace) -> None:
     print(f"mbbench generate: {', '.join(gen.tasks)} ({gen.preset} preset, stage {gen.stage}); "
           f"work files under {gen.workdir}, datasets under {storage.datasets_root()}")
     generate(gen)
+
+
+def _cmd_adopt_rebuild(args: argparse.Namespace) -> None:
+    from mbbench.generate import manifest
+
+    ids = [catalog.canonical_id(i) for i in _comma_list(args.ids)]
+    for adopted, original in manifest.adopt_rebuilds(ids, args.manifest).items():
+        print(f"  {adopted}: the board's version now (supersedes {original}, whose rows stay "
+              "as another build's)")
 
 
 def _cmd_verify(args: argparse.Namespace) -> None:
@@ -543,6 +552,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-memory", type=float, default=None, metavar="GB",
                    help="stop a job whose worker's resident memory passes GB")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+    p = add("adopt-rebuild", _cmd_adopt_rebuild,
+            "make published rebuilds the versions the board measures (for versions no machine "
+            "at hand builds): each supersedes the version it rebuilt")
+    p.add_argument("ids", help="rebuild ids, comma-separated")
+    p.add_argument("--manifest", default="zoo/datasets.json",
+                   help="manifest to change (default zoo/datasets.json)")
 
     p = add("verify", _cmd_verify, "check local datasets against a datasets.json manifest")
     p.add_argument("ids", nargs="*", help="dataset ids (default: every one in the manifest)")

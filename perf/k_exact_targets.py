@@ -1,5 +1,5 @@
 """The K-estimating methods against the refinement's targets (issue: K exact on every dataset):
-per suite (the board's tables, the published rebuilds, the fresh suite, the toy) and method,
+per suite (the board's tables, other builds of its datasets, the fresh suite, the toy) and method,
 the share of runs with K exact, the mean ARI of each variant, and the largest amount by which a
 dataset's mean ARI falls under behaviour-aware's on the same dataset. Only current rows count
 (the board's own staleness rules), so a method's rows from before a settings change are left
@@ -16,20 +16,20 @@ from collections import defaultdict
 import numpy as np
 
 from mbbench.board.markdown import table
-from mbbench.board.page import load_rows, rebuild_shas, split_stale
-from mbbench.generate.manifest import read_manifest
+from mbbench.board.page import load_rows, split_stale
+from mbbench.generate.manifest import other_build_shas, read_manifest
 
 BASELINE = "behaviour-aware"
 VARIANTS = ("mixed", "imbalanced", "noisy")
 
 
-def suite(row, rebuilds: set[str]) -> str:
+def suite(row, other_builds: set[str]) -> str:
     """Which part of the board a clustering row belongs to."""
     if row.task == "toy":
         return "toy"
     if row.preset == "fresh":
         return "fresh"
-    return "rebuilds" if row.dataset_sha256 in rebuilds else "board"
+    return "other builds" if row.dataset_sha256 in other_builds else "board"
 
 
 def main() -> None:
@@ -41,7 +41,7 @@ def main() -> None:
     args = parser.parse_args()
     entries = read_manifest(args.manifest)
     rows, _ = split_stale(load_rows(args.results), entries)
-    rebuilds = rebuild_shas(entries)
+    others = other_build_shas(entries)
     methods = args.methods.split(",")
     # (suite, method, dataset) -> [(k exact, ari)]
     runs: dict[tuple, list[tuple[bool, float]]] = defaultdict(list)
@@ -49,11 +49,11 @@ def main() -> None:
     for row in rows:
         if row.kind != "clustering" or row.status != "ok" or row.method not in methods:
             continue
-        key = (suite(row, rebuilds), row.method, row.dataset)
+        key = (suite(row, others), row.method, row.dataset)
         runs[key].append((row.k_estimated == row.k_true, row.ari))
         variant_of[row.dataset] = row.variant
     body = []
-    for name in ("board", "rebuilds", "fresh", "toy"):
+    for name in ("board", "other builds", "fresh", "toy"):
         for method in methods:
             mine = {d: v for (s, m, d), v in runs.items() if s == name and m == method}
             if not mine:

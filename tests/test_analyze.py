@@ -230,7 +230,7 @@ def test_scaling_exponent_is_fitted_on_cpu_time_not_wall_time():
 def test_the_rebuild_check_sets_the_board_beside_a_rebuild_and_records_the_outcome(tmp_path):
     from mbbench import storage
     from mbbench.analyze.rebuild_check import rebuild_check
-    from mbbench.board.page import _rebuilds_of
+    from mbbench.board.page import _other_builds_of
     from mbbench.evaluation.clustering import run_clustering
     from mbbench.generate import manifest
 
@@ -254,7 +254,7 @@ def test_the_rebuild_check_sets_the_board_beside_a_rebuild_and_records_the_outco
     entries = manifest.read_manifest(zoo)
     check = entries["mbbench/toy/standard-mixed-v1"]["board_check"]
     assert check["cells"] == 2 and check["max_abs_delta"] >= check["mean_abs_delta"] >= 0
-    assert "board check: mean" in _rebuilds_of(entries, "mbbench/toy/standard-mixed-v0")
+    assert "board check: mean" in _other_builds_of(entries, "mbbench/toy/standard-mixed-v0")
     page = (tmp_path / "rebuild-check-toy.md").read_text()
     assert "| kmeans-taat | mixed |" in page and "Same top three" in page
     with pytest.raises(MbbenchError, match="not a published rebuild"):

@@ -198,7 +198,7 @@ def test_the_board_keeps_each_budget_in_its_own_table_and_never_averages_across(
 
 
 @pytest.mark.slow
-def test_downstream_rows_on_a_rebuild_get_tables_of_their_own(tmp_path):
+def test_downstream_rows_on_another_build_get_tables_of_their_own(tmp_path):
     """Rows on a published rebuild of the current version (another CPU's bytes) are current:
     their downstream tables say so and name the datasets; their clustering rows stay out of
     the ARI tables, which measure each version itself, in a section of their own."""
@@ -224,13 +224,13 @@ def test_downstream_rows_on_a_rebuild_get_tables_of_their_own(tmp_path):
                else on("rebuilt", 2, r) for r in rows]
     text = render_markdown(board + rebuilt, figure=None, manifest=entries)
     assert "## Stale rows" not in text
-    assert "### BC on the clusters of oracle, 40 steps, on the rebuilds" in text
-    assert "Datasets: `mbbench/hopper/standard-mixed-v2` (rebuilds of" in text
+    assert "### BC on the clusters of oracle, 40 steps, on other builds" in text
+    assert "Datasets: `mbbench/hopper/standard-mixed-v2` (other builds of" in text
     ari = text.split("## ARI: mixed")[1].split("##")[0]
     (board_row,) = board
     assert ari.count("| hopper (standard) |") == 1  # the rebuild's 0.25 is not averaged in
     assert f"| hopper (standard) | {board_row.ari:.3f} |" in ari
-    apart = text.split("## On the rebuilds")[1].split("\n## ")[0]
+    apart = text.split("## On other builds")[1].split("\n## ")[0]
     assert "| hopper (standard) | 0.250 |" in apart.split("### ARI: mixed")[1]
 
 

@@ -220,3 +220,34 @@ def test_every_task_has_a_fresh_recipe_with_other_seeds_noise_and_episodes():
                           + SEED_STRIDE)
             assert not any(seed in board for seed in ours)  # no episode starts where one did
             assert min(ours) - board[-1] >= 1  # nor within a behaviour's seed range
+
+
+def test_after_adopting_a_rebuild_the_board_measures_it_and_keeps_the_first_build_apart():
+    """Rows on the build it was rebuilt from are another build's rows: current, in their own
+    section, averaged with nothing; rows on an older recipe are still stale."""
+    def row(sha, ari, version):
+        return ResultRow(method="kmeans-taat", track="given-k", seed=0, status="ok",
+                         params=KMEANS_TAAT_PARAMS,
+                         dataset=f"mbbench/hopper/standard-mixed-v{version}", task="hopper",
+                         preset="standard", variant="mixed", dataset_sha256=sha, ari=ari,
+                         ari_episode=ari, nmi=1.0, k_estimated=6, k_true=6, time_s=1.0)
+
+    hopper = {"task": "hopper", "preset": "standard", "variant": "mixed"}
+    entries = {
+        "mbbench/hopper/standard-mixed-v0": {
+            "sha256": "old", **hopper, "superseded_by": "mbbench/hopper/standard-mixed-v2"},
+        "mbbench/hopper/standard-mixed-v1": {
+            "sha256": "first", **hopper, "superseded_by": "mbbench/hopper/standard-mixed-v2"},
+        "mbbench/hopper/standard-mixed-v2": {
+            "sha256": "adopted", **hopper, "rebuilt_from": "mbbench/hopper/standard-mixed-v1",
+            "built_on": {"cpu": "AMD EPYC", "torch_cpu_capability": "AVX2"}},
+    }
+    text = render_markdown([row("old", 0.1, 0), row("first", 0.5, 1), row("adopted", 0.9, 2)],
+                           figure=None, manifest=entries)
+    board = text.split("## ARI: mixed")[1].split("##")[0]
+    assert "| hopper (standard) | 0.900 |" in board
+    apart = text.split("## On other builds")[1].split("\n## ")[0]
+    assert "| hopper (standard) | 0.500 |" in apart
+    assert "| mbbench/hopper/standard-mixed-v0 | older dataset version | 1 |" in text
+    datasets = text.split("## Datasets")[1].split("##")[0]
+    assert "| hopper (standard) | v2 | — | not recorded | rebuilt from v1 (?) |" in datasets

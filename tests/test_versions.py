@@ -164,3 +164,29 @@ def test_a_rebuild_names_a_version_of_its_own_dataset(tmp_path, datasets_root):
     with pytest.raises(MbbenchError, match="cannot go with --export-zoo"):
         Generation(tasks=["pen"], preset="standard", record_rebuild=True,
                    from_zoo=tmp_path, export_zoo=tmp_path)
+
+
+def test_an_adopted_rebuild_supersedes_the_version_it_rebuilt(tmp_path, capsys):
+    """The board's version becomes the rebuild (its fingerprint and bytes come with it); the
+    version it rebuilt stays in the manifest as the build it came from, not checked by a plain
+    verify, and a second adoption or a non-rebuild is refused by name."""
+    path = tmp_path / "datasets.json"
+    pen = "mbbench/pen/standard-mixed"
+    manifest.update_manifest({f"{pen}-v1": entry("aaa")}, path)
+    manifest.update_manifest({f"{pen}-v2": {**entry("bbb"), "rebuild_of": f"{pen}-v1",
+                                            "fingerprint": {"format": 1}}}, path)
+    assert list(manifest.current_entries(manifest.read_manifest(path))) == [f"{pen}-v1"]
+    assert main(["adopt-rebuild", f"{pen}-v2", "--manifest", str(path)]) == 0
+    assert "supersedes mbbench/pen/standard-mixed-v1" in capsys.readouterr().out
+    entries = manifest.read_manifest(path)
+    assert list(manifest.current_entries(entries)) == [f"{pen}-v2"]
+    adopted = entries[f"{pen}-v2"]
+    assert adopted["rebuilt_from"] == f"{pen}-v1" and "rebuild_of" not in adopted
+    assert adopted["fingerprint"] == {"format": 1}
+    assert entries[f"{pen}-v1"]["superseded_by"] == f"{pen}-v2"
+    assert manifest.other_build_shas(entries) == {"aaa"}
+    with pytest.raises(MbbenchError, match=f"{pen}-v2: not a published rebuild"):
+        manifest.adopt_rebuilds([f"{pen}-v2"], path)
+    manifest.update_manifest({f"{pen}-v3": {**entry("ccc"), "rebuild_of": f"{pen}-v1"}}, path)
+    with pytest.raises(MbbenchError, match="is no longer the current one"):
+        manifest.adopt_rebuilds([f"{pen}-v3"], path)

@@ -47,17 +47,19 @@ def rebuild_check(rebuilds: Sequence[str], board_results: Sequence[str | Path],
                   manifest_path: str | Path = "zoo/datasets.json",
                   methods: Sequence[str] = tuple(BUILTIN_METHODS), command: str = ""
                   ) -> pd.DataFrame:
-    """Run ``methods`` on the rebuild ids (every variant of one task), compare with the board's
-    rows on the versions they rebuild, record the outcome; return the comparison table."""
+    """Run ``methods`` on the rebuild ids (every variant of one task; a rebuild the board has
+    adopted too), compare with the board's rows on the versions they rebuild, record the
+    outcome; return the comparison table."""
     entries = manifest.read_manifest(manifest_path)
     ids = [catalog.canonical_id(i) for i in rebuilds]
     originals = {}
     for dataset_id in ids:
         entry = entries.get(dataset_id, {})
-        if "rebuild_of" not in entry:
+        original = entry.get("rebuild_of", entry.get("rebuilt_from"))  # adopted or not
+        if original is None:
             raise MbbenchError(f"{dataset_id}: not a published rebuild in {manifest_path} "
                                "(record it with `mbbench generate ... --record-rebuild`)")
-        originals[dataset_id] = entry["rebuild_of"]
+        originals[dataset_id] = original
     tasks = {entries[i].get("task") for i in ids}
     if len(tasks) != 1:
         raise MbbenchError(f"a rebuild check takes the variants of one task, got {tasks}")

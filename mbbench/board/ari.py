@@ -183,15 +183,15 @@ def _ours(grid: Grid, task: str, method: str, variant: str) -> str:
 FRESH_INTRO = ("The standard policies collected under other rollout seeds, another noise and "
                "fewer episodes per policy (`tasks.fresh_recipe`); no setting was chosen on these "
                "datasets. The same methods and settings as above.")
-REBUILDS_INTRO = ("The board's datasets rebuilt from the zoo on a CPU whose torch kernels give "
-                  "other bytes (the published rebuilds, see Datasets above): the rows of "
-                  "methods measured there, never averaged with the tables above. The rebuild "
-                  "checks under Analyses compare the two builds method by method.")
+OTHER_BUILDS_INTRO = ("The board's datasets built from the zoo on a CPU whose torch kernels "
+                      "give other bytes (their other builds, see Datasets above): the rows of "
+                      "methods measured there, never averaged with the tables above. The "
+                      "rebuild checks under Analyses compare the two builds method by method.")
 
 
 def apart_section(title: str, intro: str, grid: Grid) -> list[str]:
     """ARI per variant and K for rows kept apart from the board's tables (the fresh-data suite,
-    the rebuilds), beside them and never averaged with them."""
+    the other builds), beside them and never averaged with them."""
     lines = [f"## {title}", "", intro, ""]
     for variant in grid.variants():
         lines += [f"### ARI: {variant}", ""] + ari_table(grid, variant) + [""]

@@ -46,18 +46,18 @@ def budget_of(row: ResultRow) -> int:
     return int(row.training["steps"])
 
 
-def _group(rows: Sequence[ResultRow], rebuilds: Collection[str] = ()
+def _group(rows: Sequence[ResultRow], other_builds: Collection[str] = ()
            ) -> dict[tuple[str, str, int, bool], dict[str, list[ResultRow]]]:
-    """{(algorithm, method, budget, on a rebuild): {task label: its ok rows}}: rows of
+    """{(algorithm, method, budget, on another build): {task label: its ok rows}}: rows of
     different budgets never share a table, so no cell or average mixes them, and rows
-    measured on a rebuild of the board's datasets (their sha256 in ``rebuilds``) are apart
-    from rows on the board's own versions."""
+    measured on another build of the board's datasets (their sha256 in ``other_builds``) are
+    apart from rows on the board's own versions."""
     groups: dict[tuple[str, str, int, bool], dict[str, list[ResultRow]]] = defaultdict(
         lambda: defaultdict(list))
     for row in rows:
         if row.ok:
             key = (row.training["algorithm"], row.method, budget_of(row),
-                   row.dataset_sha256 in rebuilds)
+                   row.dataset_sha256 in other_builds)
             groups[key][_task_label(row)].append(row)
     return groups
 
@@ -67,18 +67,18 @@ def _scores(rows: Sequence[ResultRow], headline: str) -> np.ndarray:
 
 
 def _order(key: tuple[str, str, int, bool]) -> tuple:
-    algorithm, method, budget, on_rebuild = key
+    algorithm, method, budget, on_other = key
     algorithms = list(ALGORITHMS)
     return (algorithms.index(algorithm) if algorithm in algorithms else len(algorithms),
-            method == ORACLE, method, budget, on_rebuild)
+            method == ORACLE, method, budget, on_other)
 
 
-def downstream_section(rows: Sequence[ResultRow], rebuilds: Collection[str] = ()
+def downstream_section(rows: Sequence[ResultRow], other_builds: Collection[str] = ()
                        ) -> list[str]:
     """Markdown lines of the downstream section (empty when there are no ok rows).
-    ``rebuilds``: the sha256 of the published rebuilds of the board's datasets (another CPU's
+    ``other_builds``: the sha256 of the other builds of the board's datasets (another CPU's
     bytes of the same recipe); rows on them get tables of their own."""
-    groups = _group(rows, rebuilds)
+    groups = _group(rows, other_builds)
     if not groups:
         return []
     headers = ["task", *(HEADLINE_NAMES[h] for h in HEADLINES), "seeds"]
@@ -93,18 +93,18 @@ def downstream_section(rows: Sequence[ResultRow], rebuilds: Collection[str] = ()
              "checkpoints and the best checkpoint of the Multi, Uni* and Oracle Uni* policies "
              "(mean over seeds), so a curve that swings at its end shows.", ""]
     lines += _budget_comparison(groups)
-    for (algorithm, method, budget, on_rebuild), tasks in sorted(
+    for (algorithm, method, budget, on_other), tasks in sorted(
             groups.items(), key=lambda kv: _order(kv[0])):
         example = next(iter(tasks.values()))[0].training
-        where = ", on the rebuilds" if on_rebuild else ""
+        where = ", on other builds" if on_other else ""
         datasets = sorted({r.dataset for members in tasks.values() for r in members})
         lines += [f"### {_label(algorithm)} on the clusters of {method}, {budget:,} steps{where}",
                   "", f"{budget:,} gradient steps ({example['backend']} backend), "
                   f"{example['eval_episodes']} evaluation episodes per policy"
                   f"{_checkpoints(example)}. Datasets: "
                   + ", ".join(f"`{d}`" for d in datasets)
-                  + (" (rebuilds of the board's versions, see Datasets above)" if on_rebuild
-                     else "") + ".", ""]
+                  + (" (other builds of the board's versions, see Datasets above)"
+                     if on_other else "") + ".", ""]
         body = []
         names = sorted(tasks, key=lambda t: (domain_rank(domain_of(t)), t))
         for task in names:
@@ -180,8 +180,8 @@ def _budget_comparison(groups: dict[tuple[str, str, int, bool], dict[str, list[R
     than one budget: Uni* - Multi at each budget, over the tasks that every budget has (one
     table row; no average over tasks that only some budgets have)."""
     budgets: dict[tuple[str, str], list[tuple[int, bool]]] = defaultdict(list)
-    for algorithm, method, budget, on_rebuild in groups:
-        budgets[(algorithm, method)].append((budget, on_rebuild))
+    for algorithm, method, budget, on_other in groups:
+        budgets[(algorithm, method)].append((budget, on_other))
     body = []
     for (algorithm, method), found in sorted(budgets.items(),
                                              key=lambda kv: _order((*kv[0], 0, False))):
@@ -193,9 +193,9 @@ def _budget_comparison(groups: dict[tuple[str, str, int, bool], dict[str, list[R
             continue
         names = sorted(shared, key=lambda t: (domain_rank(domain_of(t)), t))
         cells = []
-        for budget, on_rebuild in found:
-            tasks = groups[(algorithm, method, budget, on_rebuild)]
-            where = " (rebuilds)" if on_rebuild else ""
+        for budget, on_other in found:
+            tasks = groups[(algorithm, method, budget, on_other)]
+            where = " (other builds)" if on_other else ""
             early = [[_gap_at(r, SHORT) for r in tasks[t]] for t in names]
             if budget > SHORT and all(g is not None for task in early for g in task):
                 cells.append(_gap_cell(f"{SHORT:,}{where}, same policies",

@@ -18,7 +18,7 @@ from mbbench.atomic import write_text_atomic
 from mbbench.board.ari import (
     FIGURE_NAME,
     FRESH_INTRO,
-    REBUILDS_INTRO,
+    OTHER_BUILDS_INTRO,
     Grid,
     apart_section,
     ari_table,
@@ -38,7 +38,12 @@ from mbbench.board.markdown import table
 from mbbench.errors import MbbenchError
 from mbbench.evaluation.results import ResultStore, latest_rows
 from mbbench.evaluation.rows import ResultRow
-from mbbench.generate.manifest import current_entries, equivalent_shas, read_manifest
+from mbbench.generate.manifest import (
+    current_entries,
+    equivalent_shas,
+    other_build_shas,
+    read_manifest,
+)
 from mbbench.layout import ANALYSES_FOLDER
 from mbbench.methods.registry import available_methods
 
@@ -50,13 +55,13 @@ def split_stale(rows: Sequence[ResultRow], entries: dict[str, dict[str, Any]]
                 ) -> tuple[list[ResultRow], list[ResultRow]]:
     """(current, stale): a row is stale when the manifest's current version of its dataset
     (same task, preset and variant) has other bytes than the ones it was measured on, or
-    when an older version of its method made it (see :func:`stale_reason`). A row on a
-    published rebuild of the current version is current: the downstream section shows it in
-    tables of its own, and the ARI tables leave it out (they measure each version itself)."""
-    current, rebuilds = _current_shas(entries), rebuild_shas(entries)
+    when an older version of its method made it (see :func:`stale_reason`). A row on another
+    build of the current version's recipe (:func:`~mbbench.generate.manifest.other_build_shas`)
+    is current: the board shows it in tables of its own (they measure each build itself)."""
+    current, others = _current_shas(entries), other_build_shas(entries)
     fresh, stale = [], []
     for row in rows:
-        (stale if stale_reason(row, current, rebuilds) else fresh).append(row)
+        (stale if stale_reason(row, current, others) else fresh).append(row)
     return fresh, stale
 
 
@@ -67,25 +72,18 @@ def _current_shas(entries: dict[str, dict[str, Any]]) -> dict[tuple, set[str]]:
             for e in current_entries(entries).values()}
 
 
-def rebuild_shas(entries: dict[str, dict[str, Any]]) -> set[str]:
-    """The sha256 of every published rebuild of a current version: the same recipe built on
-    a CPU whose torch kernels give other bytes."""
-    current = current_entries(entries)
-    return {e["sha256"] for e in entries.values() if e.get("rebuild_of") in current}
-
-
 def stale_reason(row: ResultRow, current: dict[tuple, str],
-                 rebuilds: Collection[str] = ()) -> str | None:
+                 other_builds: Collection[str] = ()) -> str | None:
     """Why ``row`` is stale, or None. ``current``: (task, preset, variant) -> the current
-    version's sha256 and its equivalent builds'; ``rebuilds``: the sha256 of the current
-    versions' rebuilds, whose rows are current.
+    version's sha256 and its equivalent builds'; ``other_builds``: the sha256 of the other
+    builds of the current versions' recipes, whose rows are current.
     A row of an older ``revision`` of its method, or one whose hyperparameters are not the
     names its method has now (a setting added or removed since), was made by an older version
     of the method, or trained on its clusters (a downstream row): the board cannot say what the
     current method would have measured, so the rows must be rerun (a downstream rerun reuses
     the stored policies of clusters that came out the same)."""
     shas = current.get((row.task, row.preset, row.variant))
-    if shas is not None and row.dataset_sha256 not in shas | set(rebuilds):
+    if shas is not None and row.dataset_sha256 not in shas | set(other_builds):
         return OLDER_DATASET
     cls = available_methods().get(row.method)
     if cls is not None and row.method_revision < cls.revision:
@@ -97,12 +95,13 @@ def stale_reason(row: ResultRow, current: dict[tuple, str],
     return None
 
 
-def _board_clustering(rows: Sequence[ResultRow], rebuilds: Collection[str]) -> list[ResultRow]:
-    """The clustering rows of the ARI tables: not the fresh suite's and not those on a rebuild
-    (each a section of its own: the board measures each version itself, and the rebuild
-    checks compare the two)."""
+def _board_clustering(rows: Sequence[ResultRow], other_builds: Collection[str]
+                      ) -> list[ResultRow]:
+    """The clustering rows of the ARI tables: not the fresh suite's and not those on another
+    build (each a section of its own: the board measures each version itself, and the rebuild
+    checks compare the two builds)."""
     return [r for r in rows if r.kind == "clustering" and r.preset != "fresh"
-            and r.dataset_sha256 not in rebuilds]
+            and r.dataset_sha256 not in other_builds]
 
 
 def load_rows(paths: Sequence[str | Path]) -> list[ResultRow]:
@@ -133,14 +132,14 @@ def _datasets_table(entries: dict[str, dict[str, Any]]) -> list[str]:
             entry.get("tiers_met")]
         version = dataset_id.rsplit("-v", 1)[1]
         body.append([f"{entry.get('task')} ({entry.get('preset')})", f"v{version}", met,
-                     in_data, _rebuilds_of(entries, dataset_id)])
+                     in_data, _other_builds_of(entries, dataset_id)])
     return table(["task", "version", "tier bands met (selection)",
-                   "tiers in the collected data", "rebuilds on other CPUs"], body)
+                   "tiers in the collected data", "other builds"], body)
 
 
-def _rebuilds_of(entries: dict[str, dict[str, Any]], dataset_id: str) -> str:
-    """The published rebuilds of a version and its equivalent builds, each with the torch
-    kernel set that built it."""
+def _other_builds_of(entries: dict[str, dict[str, Any]], dataset_id: str) -> str:
+    """The other builds of a version's recipe (the one it was rebuilt from, its published
+    rebuilds) and its equivalent builds, each with the torch kernel set that built it."""
     def kernels(build: dict[str, Any]) -> str:
         return (build.get("built_on") or {}).get("torch_cpu_capability", "?")
 
@@ -150,18 +149,22 @@ def _rebuilds_of(entries: dict[str, dict[str, Any]], dataset_id: str) -> str:
             return ""
         return f"; board check: mean \\|ΔARI\\| {done['mean_abs_delta']:.3f}"
 
+    entry = entries[dataset_id]
+    origin = entry.get("rebuilt_from")
+    adopted = ([f"rebuilt from v{origin.rsplit('-v', 1)[1]} "
+                f"({kernels(entries.get(origin, {}))}{check(entry)})"] if origin else [])
     rebuilds = [f"v{i.rsplit('-v', 1)[1]} ({kernels(e)}{check(e)})"
                 for i, e in sorted(entries.items()) if e.get("rebuild_of") == dataset_id]
     equivalent = [f"equivalent ({kernels(b)}, {b['sha256'][:8]})"
-                  for b in entries[dataset_id].get("equivalent_builds", [])]
-    return ", ".join(rebuilds + equivalent) or "—"
+                  for b in entry.get("equivalent_builds", [])]
+    return ", ".join(adopted + rebuilds + equivalent) or "—"
 
 
 def _stale_table(stale: Sequence[ResultRow], manifest: dict[str, dict[str, Any]]) -> list[str]:
-    current, rebuilds = _current_shas(manifest), rebuild_shas(manifest)
+    current, others = _current_shas(manifest), other_build_shas(manifest)
     counts: dict[tuple[str, str], int] = defaultdict(int)
     for row in stale:
-        reason = stale_reason(row, current, rebuilds)
+        reason = stale_reason(row, current, others)
         counts[(row.method if reason == OLDER_METHOD else row.dataset, str(reason))] += 1
     return table(["dataset or method", "why", "rows"],
                   [[name, why, str(n)] for (name, why), n in sorted(counts.items())])
@@ -189,9 +192,9 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
     downstream = [r for r in rows if r.kind == "downstream"]
     # the fresh-data suite is apart from the board: its own section, in no table above it
     fresh = [r for r in rows if r.kind == "clustering" and r.preset == "fresh"]
-    rebuilds = rebuild_shas(manifest or {})
-    on_rebuilds = [r for r in rows if r.kind == "clustering" and r.dataset_sha256 in rebuilds]
-    rows = _board_clustering(rows, rebuilds)
+    others = other_build_shas(manifest or {})
+    on_others = [r for r in rows if r.kind == "clustering" and r.dataset_sha256 in others]
+    rows = _board_clustering(rows, others)
     if not rows:
         raise MbbenchError("no clustering result rows to build a leaderboard from")
     grid = Grid(rows)
@@ -217,9 +220,11 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
                   "selection met the tier bands, and whether the tiers hold in the collected "
                   "data: every expert's mean collected return above every intermediate's, above "
                   "every weak's, by at least 5% of the tier scale (gaps: expert-intermediate, "
-                  "intermediate-weak). A rebuild is the same recipe built on a CPU whose torch "
-                  "kernels give other bytes (its torch CPU capability in brackets); the board "
-                  "measures the version itself.", ""] + _datasets_table(manifest) + [""]
+                  "intermediate-weak). Another build is the same recipe built on a CPU whose "
+                  "torch kernels give other bytes (its torch CPU capability in brackets, '?' "
+                  "where unrecorded): a published rebuild of the version, or the build it was "
+                  "rebuilt from; the board measures the version itself.", ""]
+        lines += _datasets_table(manifest) + [""]
     for variant in grid.variants():
         lines += [f"## ARI: {variant}", ""] + ari_table(grid, variant) + [""]
     if figure:
@@ -239,9 +244,9 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
     lines += paper_table(grid) + [""]
     if fresh:
         lines += apart_section("Fresh-data suite", FRESH_INTRO, Grid(fresh))
-    if on_rebuilds:
-        lines += apart_section("On the rebuilds", REBUILDS_INTRO, Grid(on_rebuilds))
-    section = downstream_section(downstream, rebuilds)
+    if on_others:
+        lines += apart_section("On other builds", OTHER_BUILDS_INTRO, Grid(on_others))
+    section = downstream_section(downstream, others)
     if section:
         lines += section
         if figure:
@@ -295,7 +300,7 @@ def publish(results: Sequence[str | Path], out_dir: str | Path, note: str | None
     rows = load_rows(results)
     out_dir = Path(out_dir)
     current, _ = split_stale(rows, entries)
-    board = _board_clustering(current, rebuild_shas(entries))
+    board = _board_clustering(current, other_build_shas(entries))
     has_ok = any(r.ok for r in board)
     if has_ok:
         render_figure(board, out_dir / FIGURE_NAME)

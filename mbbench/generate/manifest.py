@@ -26,6 +26,14 @@ version it rebuilds (``rebuild_of``) and the machine (``built_on``). A rebuild s
 nothing and is not what the board measures, so rows on it (a sweep on a machine that cannot
 rebuild the board's version) keep a stable, verifiable id without making the board's rows
 stale; it is superseded together with the version it rebuilds.
+
+Adopting a rebuild (:func:`adopt_rebuilds`, ``mbbench adopt-rebuild``) makes it the version the
+board measures: its ``rebuild_of`` becomes ``rebuilt_from``, so, being the newest version that
+is no rebuild, it supersedes the version it rebuilt. That is for a version no machine at hand
+can build (and, with no fingerprint, none can prove equivalent): every change of a method would
+otherwise leave rows on it that cannot be remade. Rows on the version it was rebuilt from stay
+what they were, another build of the same recipe (the board keeps them apart, as rows on a
+rebuild), not rows on an older recipe.
 """
 
 from __future__ import annotations
@@ -101,15 +109,48 @@ def update_manifest(entries: dict[str, dict[str, Any]], path: str | Path | None 
 
 
 def _check_rebuilds(entries: dict[str, dict[str, Any]]) -> None:
-    """Every rebuild names a version of its own name that is in the manifest and no rebuild."""
+    """Every rebuild, and every adopted one, names a version of its own name that is in the
+    manifest and no rebuild."""
     for dataset_id, entry in entries.items():
-        original = entry.get("rebuild_of")
-        if original is None:
-            continue
-        if (original not in entries or "rebuild_of" in entries[original]
-                or split_version(original)[0] != split_version(dataset_id)[0]):
-            raise MbbenchError(f"{dataset_id}: rebuild_of {original!r} is not a version of the "
-                               "same dataset in the manifest (or is itself a rebuild)")
+        for field in ("rebuild_of", "rebuilt_from"):
+            original = entry.get(field)
+            if original is None:
+                continue
+            if (original not in entries or "rebuild_of" in entries[original]
+                    or split_version(original)[0] != split_version(dataset_id)[0]):
+                raise MbbenchError(f"{dataset_id}: {field} {original!r} is not a version of "
+                                   "the same dataset in the manifest (or is itself a rebuild)")
+
+
+def adopt_rebuilds(ids: Iterable[str], path: str | Path) -> dict[str, str]:
+    """Make each published rebuild of ``ids`` the version the board measures (see the module
+    docstring); return {adopted id: the id it supersedes}. Only a rebuild of a current version
+    can be adopted: a rebuild of a superseded one would bring an older recipe back."""
+    entries = read_manifest(path)
+    current = current_entries(entries)
+    adopted: dict[str, dict[str, Any]] = {}
+    for dataset_id in ids:
+        entry = entries.get(dataset_id)
+        if entry is None or "rebuild_of" not in entry:
+            raise MbbenchError(f"{dataset_id}: not a published rebuild in {path}")
+        if entry["rebuild_of"] not in current:
+            raise MbbenchError(f"{dataset_id}: the version it rebuilds, {entry['rebuild_of']}, "
+                               "is no longer the current one")
+        adopted[dataset_id] = {**{k: v for k, v in entry.items() if k != "rebuild_of"},
+                               "rebuilt_from": entry["rebuild_of"]}
+    if adopted:
+        update_manifest(adopted, path)
+    return {i: e["rebuilt_from"] for i, e in adopted.items()}
+
+
+def other_build_shas(entries: dict[str, dict[str, Any]]) -> set[str]:
+    """The sha256 of every other build of a current version's recipe: its published rebuilds,
+    and the version an adopted rebuild was rebuilt from. Rows on them are current, but the
+    board keeps them apart from the rows on the version itself."""
+    current = current_entries(entries)
+    shas = {e["sha256"] for e in entries.values() if e.get("rebuild_of") in current}
+    return shas | {entries[e["rebuilt_from"]]["sha256"] for e in current.values()
+                   if e.get("rebuilt_from") in entries}
 
 
 def current_entries(entries: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
