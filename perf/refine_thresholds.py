@@ -78,9 +78,9 @@ def main() -> None:
         e = evidence(dataset_id, args.seeds)
         halves = (f"max {max(e.one):.3f}, ratio max {max(e.one_ratio):.2f} over {len(e.one)}"
                   if e.one else "no split proposed")
+        ratio = f"{min(e.two_ratio):.2f}" if e.two_ratio else "— (no third behaviour)"
         print(f"{dataset_id}: one behaviour split: {halves}; two behaviours: min "
-              f"{min(e.two):.3f} (median {np.median(e.two):.3f}), ratio min "
-              f"{min(e.two_ratio):.2f}")
+              f"{min(e.two):.3f} (median {np.median(e.two):.3f}), ratio min {ratio}")
 
 
 if __name__ == "__main__":
