@@ -43,6 +43,7 @@ from mbbench.generate.manifest import (
     equivalent_shas,
     other_build_shas,
     read_manifest,
+    split_version,
 )
 from mbbench.layout import ANALYSES_FOLDER
 from mbbench.methods.registry import available_methods
@@ -130,7 +131,7 @@ def _datasets_table(entries: dict[str, dict[str, Any]]) -> list[str]:
             in_data = f"{verdict} (gaps {gaps})"
         met = {True: "yes", False: "**missed** (see zoo/README.md)", None: "—"}[
             entry.get("tiers_met")]
-        version = dataset_id.rsplit("-v", 1)[1]
+        version = split_version(dataset_id)[1]
         body.append([f"{entry.get('task')} ({entry.get('preset')})", f"v{version}", met,
                      in_data, _other_builds_of(entries, dataset_id)])
     return table(["task", "version", "tier bands met (selection)",
@@ -151,9 +152,9 @@ def _other_builds_of(entries: dict[str, dict[str, Any]], dataset_id: str) -> str
 
     entry = entries[dataset_id]
     origin = entry.get("rebuilt_from")
-    adopted = ([f"rebuilt from v{origin.rsplit('-v', 1)[1]} "
+    adopted = ([f"rebuilt from v{split_version(origin)[1]} "
                 f"({kernels(entries.get(origin, {}))}{check(entry)})"] if origin else [])
-    rebuilds = [f"v{i.rsplit('-v', 1)[1]} ({kernels(e)}{check(e)})"
+    rebuilds = [f"v{split_version(i)[1]} ({kernels(e)}{check(e)})"
                 for i, e in sorted(entries.items()) if e.get("rebuild_of") == dataset_id]
     equivalent = [f"equivalent ({kernels(b)}, {b['sha256'][:8]})"
                   for b in entry.get("equivalent_builds", [])]
