@@ -93,6 +93,30 @@ def test_a_small_cluster_of_three_behaviours_is_dissolved_into_them(easy_toy):
 
 
 @pytest.mark.slow
+def test_a_fragment_its_behaviour_fits_unevenly_joins_it():
+    """Two behaviours of one noise level (TriFinger's pair, in small), and 9 trajectories of
+    behaviour 0 with 1.2 times its action noise (its failed pushes): behaviour 0's held-out
+    policy explains none of them as well as its own trajectories, yet they sit far nearer it
+    than behaviour 1, so they go back to it. The share rule alone keeps them apart."""
+    import dataclasses
+
+    pair = make_toy_dataset(ToyConfig(n_behaviours=2, separation=1.0, quality_spread=0.0))
+    planted = pair.labels.copy()
+    noisy = np.random.default_rng(0).choice(np.flatnonzero(pair.labels == 0), 9, replace=False)
+    planted[noisy] = 2
+    steps = np.isin(pair.episode_index, noisy)
+    actions = pair.actions.copy()
+    actions[steps] += np.random.default_rng(1).normal(0.0, 0.7 * EASY.sigma, actions[steps].shape)
+    data = dataclasses.replace(pair, actions=actions.astype(pair.actions.dtype))
+    merged, record = merge_once(data, planted)
+    (verdict,) = record["small"]
+    assert verdict["size"] == 9 and verdict["explained"] < 0.5
+    deficit, next_deficit = verdict["deficits"]
+    assert deficit < 0.3 * next_deficit and verdict["dissolved"], verdict
+    assert adjusted_rand_index(pair.labels, merged) == 1.0
+
+
+@pytest.mark.slow
 def test_small_behaviours_of_their_own_stand(easy_toy):
     """The imbalanced toy's two 8-trajectory behaviours: judged, and kept."""
     imbalanced = make_toy_dataset(EASY, "imbalanced")

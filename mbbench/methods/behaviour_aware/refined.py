@@ -28,6 +28,7 @@ class BehaviourAwareRefined(RefinementConfig, BehaviourAware):
     """
 
     name = "behaviour-aware-refined"
+    revision = 1  # 1: a small cluster also joins the large one far nearer it than any other
 
     parameter_constraints: ClassVar[dict] = {
         **BehaviourAwareConfig.parameter_constraints,

@@ -19,7 +19,10 @@ clusters' policies (one Gaussian behaviour-cloning policy per cluster,
    policies instead: it is dissolved, each trajectory to the cluster whose policy explains it
    best, where at least half its trajectories are explained by some larger cluster's policy
    as well as that cluster's own held-out trajectories are (above their ``_EXPLAINED``
-   quantile); otherwise it stands as a behaviour of its own.
+   quantile), or where one larger cluster is far nearer it than any other: its *deficit*
+   there (how far its median fit falls under that cluster's own held-out median) is under
+   ``relative_divergence`` of its deficit under the next one, the relative line read from
+   the small cluster's side. Otherwise it stands as a behaviour of its own.
 4. **Split.** Every cluster of at least ``2 * split_min`` trajectories is cut in two by a
    2-means of its TAATs, then a Policy-Guided 2-means inside it; a half under ``split_min``
    withdraws the proposal (on a small dataset ``split_min`` is the cluster minimum, so that a
@@ -232,21 +235,35 @@ class Refinement:
         """(labels with the small clusters that the larger ones explain dissolved into them,
         the dissolved clusters, the verdict on each small one). ``fit`` [E, K]: every
         trajectory's held-out fit under every cluster's policy (NaN: not read); ``test``:
-        the held-out trajectories."""
+        the held-out trajectories.
+
+        Two ways to be explained (the module docstring). The share alone keeps a fragment of a
+        behaviour whose own trajectories fit it unevenly: TriFinger's expert, whose failed
+        pushes fit its policy far worse than its clean ones, was cut into fragments that
+        no cluster explained, though each sat 2-13x nearer the expert than the weak
+        policy (docs/refinement.md)."""
         large = np.flatnonzero(~small)
         if not small.any() or large.size == 0:
             return labels, np.zeros(0, dtype=np.int64), []
-        own = np.array([np.quantile(fit[test & (labels == c), c], _EXPLAINED)
-                        if (test & (labels == c)).any() else np.inf for c in large])
+        held_out = [test & (labels == c) for c in large]
+        own = np.array([np.quantile(fit[rows, c], _EXPLAINED) if rows.any() else np.inf
+                        for rows, c in zip(held_out, large, strict=True)])
+        centre = np.array([np.median(fit[rows, c]) if rows.any() else np.nan
+                           for rows, c in zip(held_out, large, strict=True)])
         labels = labels.copy()
         dissolved, decisions = [], []
         for c in np.flatnonzero(small):
             members = np.flatnonzero(labels == c)
             fits = fit[np.ix_(members, large)]
             share = float(np.mean(np.nanmax(fits - own, axis=1) >= 0))  # >= 0: explained
+            deficit = np.sort(centre - np.median(fits, axis=0))  # NaN (no held-out) last
+            nearest = bool(large.size >= 2 and np.isfinite(deficit[1]) and deficit[1] > 0
+                           and deficit[0] < self.settings.relative_divergence * deficit[1])
+            gone = share >= 0.5 or nearest
             decisions.append({"cluster": int(c), "size": int(members.size),
-                              "explained": round(share, 3), "dissolved": share >= 0.5})
-            if share >= 0.5:
+                              "explained": round(share, 3),
+                              "deficits": np.round(deficit[:2], 4).tolist(), "dissolved": gone})
+            if gone:
                 labels[members] = large[np.argmax(fits, axis=1)]
                 dissolved.append(c)
         return labels, np.array(dissolved, dtype=np.int64), decisions
