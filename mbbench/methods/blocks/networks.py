@@ -67,8 +67,8 @@ class SharedTrunkMLP(torch.nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """[M, B, in] (or [B, in]) -> [M, B, out_dim] (or [M, B] for one output)."""
         members = self.heads.weights[0].shape[0]
-        if x.dim() == 2:
-            x = x.unsqueeze(0).expand(members, -1, -1)
+        if x.dim() == 2:  # one input for every member: the trunk runs once, not M times
+            return self.heads(torch.relu(self.trunk(x.unsqueeze(0))).expand(members, -1, -1))
         features = torch.relu(self.trunk(x.reshape(1, -1, x.shape[-1]))).reshape(
             members, x.shape[1], -1)
         return self.heads(features)
