@@ -166,6 +166,7 @@ def _cmd_run(args: argparse.Namespace) -> None:
         names, catalog.resolve_many(args.dataset), _seeds(args), params, args.results,
         workers=args.workers, backend=args.backend, time_limit=args.time_limit,
         force=args.force, progress=not args.quiet, max_memory_gb=args.max_memory,
+        reuse_extractions=args.reuse_extractions,
     )
     print(format_rows(rows))
     print(f"results: {args.results}")
@@ -442,6 +443,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", default="loky", choices=["loky", "ray"],
                    help="joblib backend; ray needs the ray extra")
     p.add_argument("--time-limit", type=float, default=None, help="seconds per run")
+    p.add_argument("--reuse-extractions", action="store_true",
+                   help="a staged method (behaviour-aware-refined) whose first stage "
+                        "(behaviour-aware with the same seed) the store already holds runs "
+                        "only its later stage: the same labels, at the later stage's cost")
 
     p = add("downstream", _cmd_downstream,
             "train offline policies on each method's clusters and on the whole dataset; "

@@ -73,7 +73,7 @@ def bench_full(data, skip_off: bool) -> None:
     # the refinement alone, on the extraction's labels above (the refined method's extraction
     # is the same): its added time exactly, without the extraction's run-to-run jitter
     start = time.perf_counter()
-    make_method("behaviour-aware-refined").refine_extraction(data, extracted, seed=0)
+    make_method("behaviour-aware-refined").continue_from_extraction(data, extracted, seed=0)
     added = time.perf_counter() - start
     print(f"  behaviour-aware-refined   ARI {row.ari:.3f}  K {row.k_estimated}  "
           f"{row.time_s:7.1f} s (refinement alone +{added:.1f} s = "

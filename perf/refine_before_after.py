@@ -86,7 +86,7 @@ def main() -> None:
             for name, params in settings.items():
                 method = make_method("behaviour-aware-refined", json.loads(params))
                 start = time.perf_counter()
-                labels = method.refine_extraction(data, extracted, seed)
+                labels = method.continue_from_extraction(data, extracted, seed)
                 row[name] = {**score(data.labels, labels),
                              "s": round(time.perf_counter() - start, 1)}
             print(json.dumps(row), flush=True)

@@ -185,11 +185,12 @@ def test_it_is_deterministic_and_keeps_the_extraction_of_behaviour_aware():
     first = refined.fit_predict(toy, seed=3)
     np.testing.assert_array_equal(first, refined.fit_predict(toy, seed=3))
     extraction = {k: v for k, v in fast.items() if not k.startswith("refine")}
-    plain = make_method("behaviour-aware", extraction).fit_predict(toy, seed=3)
-    # the refinement draws from its own random stream: fed the extraction (or, where that
-    # collapses to one cluster, the TAAT k-means it restarts from), it gives the same
-    start = plain if np.unique(plain).size > 1 else refined.taat_start(toy, seed=3)
-    np.testing.assert_array_equal(first, refined.refine(toy, start, seed=3))
+    extractor = make_method("behaviour-aware", extraction)
+    assert refined.extraction_params() == extractor.identity_params()[0]
+    # the refinement draws from its own random stream: fed the extraction it continues to the
+    # same labels (what `mbbench run --reuse-extractions` rests on)
+    np.testing.assert_array_equal(
+        first, refined.continue_from_extraction(toy, extractor.fit_predict(toy, seed=3), seed=3))
 
 
 def test_the_line_between_one_and_two_behaviours_scales_with_the_dataset():

@@ -11,6 +11,7 @@ from typing import Any
 from mbbench import catalog, storage
 from mbbench.errors import MbbenchError
 from mbbench.evaluation.evaluate import Job, Outcome, run_job
+from mbbench.evaluation.extractions import ExtractionIndex
 from mbbench.evaluation.labels import LabelStore
 from mbbench.evaluation.results import ResultStore
 from mbbench.evaluation.rows import ResultRow
@@ -62,6 +63,7 @@ def run_clustering(
     progress: bool = True,
     max_memory_gb: float | None = None,
     shas: dict[str, str] | None = None,
+    reuse_extractions: bool = False,
 ) -> list[ResultRow]:
     """Evaluate every (method, dataset, seed); return the rows of this run, cached ones too.
     ``shas``: the datasets' sha256 where the caller knows them (a sweep's derived points),
@@ -75,6 +77,8 @@ def run_clustering(
     row is appended to ``results`` as soon as it arrives, after its labels are written to the
     store's ``.labels`` folder (None: keep rows in memory only). A job whose worker process
     dies (``workers > 1`` or ``max_memory_gb``) becomes a failed row naming why.
+    ``reuse_extractions``: a staged method (``extraction_method``) whose first stage the store
+    already holds runs only its later stage (:mod:`mbbench.evaluation.extractions`).
     """
     classes = [get_method(m) if isinstance(m, str) else m for m in methods]
     params = params or {}
@@ -82,8 +86,10 @@ def run_clustering(
     shas = {d: (shas or {}).get(d) or dataset_sha256(d) for d in ids}
     store = ResultStore(results) if results is not None else None
     label_store = LabelStore(results) if results is not None else None
-    done = {} if store is None or force else {r.identity(): r for r in store.read()
-                                              if r.ok or _stopped_again(r, max_memory_gb)}
+    stored = [] if store is None else store.read()
+    done = {} if force else {r.identity(): r for r in stored
+                             if r.ok or _stopped_again(r, max_memory_gb)}
+    extractions = ExtractionIndex(stored if reuse_extractions else [], label_store)
     jobs, rows, planned_rows = [], [], {}
     for cls in classes:
         method_params = params.get(cls.name, {})
@@ -98,7 +104,8 @@ def run_clustering(
                     continue
                 # The class itself travels to the worker, so methods registered at run time (in
                 # a script or a test) work there too; joblib pickles importable ones by name.
-                jobs.append(Job(cls, dataset, seed, method_params, time_limit))
+                jobs.append(Job(cls, dataset, seed, method_params, time_limit,
+                                extractions.find(instance, dataset, shas[dataset], seed)))
                 planned_rows[cls.name, dataset, seed] = planned
     for outcome in run_parallel(run_job, jobs, workers=workers, backend=backend,
                                 progress=progress, desc="evaluating",

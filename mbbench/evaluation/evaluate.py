@@ -21,6 +21,7 @@ import numpy as np
 from mbbench import catalog
 from mbbench.data import CANONICAL_ORDER, Trajectories
 from mbbench.errors import MbbenchError
+from mbbench.evaluation.extractions import StoredExtraction
 from mbbench.evaluation.labels import labels_sha256
 from mbbench.evaluation.limits import PeakMemory, TimeLimitExceeded, one_thread, time_limit
 from mbbench.evaluation.rows import ResultRow
@@ -52,6 +53,7 @@ class Job:
     seed: int = 0
     params: dict[str, Any] = field(default_factory=dict)
     time_limit: float | None = None
+    extraction: StoredExtraction | None = None  # the method's first stage, already stored
 
 
 def validate_labels(labels: Any, data: Trajectories) -> np.ndarray:
@@ -100,8 +102,11 @@ def measure(
     seed: int = 0,
     params: dict[str, Any] | None = None,
     time_limit_s: float | None = None,
+    extraction: StoredExtraction | None = None,
 ) -> Outcome:
-    """:func:`evaluate`, also returning the labels the row was scored from."""
+    """:func:`evaluate`, also returning the labels the row was scored from. With
+    ``extraction`` (:mod:`mbbench.evaluation.extractions`) only the method's later stage runs;
+    the row's times include the extraction's."""
     if isinstance(data, str):
         data = load_cached(catalog.canonical_id(data))
     instance = _instantiate(method, params)
@@ -120,9 +125,15 @@ def measure(
         with memory, one_thread(), time_limit(time_limit_s), _read_only(data) as frozen:
             start = time.perf_counter()  # again: the memory baseline is not the method's time
             cpu_start = time.process_time()
-            raw = instance.fit_predict(frozen, n_clusters=n_clusters, seed=seed, **truth)
+            if extraction is None:
+                raw = instance.fit_predict(frozen, n_clusters=n_clusters, seed=seed, **truth)
+            else:
+                raw = instance.continue_from_extraction(frozen, extraction.labels, seed)
         elapsed = time.perf_counter() - start
         cpu = time.process_time() - cpu_start
+        if extraction is not None:
+            elapsed, cpu = elapsed + extraction.time_s, cpu + (extraction.cpu_s or 0.0)
+            row.runtime = {**row.runtime, "extraction_from": extraction.row_hash}
         labels = validate_labels(raw, data)
     except TimeLimitExceeded as exc:
         return _failed(row, str(exc), time.perf_counter() - start)
@@ -136,7 +147,7 @@ def measure(
     row.status = "ok"
     row.time_s = elapsed
     row.cpu_s = cpu
-    row.peak_memory_mb = memory.mb
+    row.peak_memory_mb = max(memory.mb, (extraction and extraction.peak_memory_mb) or 0.0)
     return Outcome(row, labels)
 
 
@@ -154,7 +165,7 @@ def run_job(job: Job) -> Outcome:
         data = load_cached(catalog.canonical_id(job.dataset))
     except MbbenchError as exc:
         return failed_job(job, f"dataset: {exc}")
-    return measure(job.method, data, job.seed, job.params, job.time_limit)
+    return measure(job.method, data, job.seed, job.params, job.time_limit, job.extraction)
 
 
 def failed_job(job: Job, reason: str) -> Outcome:

@@ -39,6 +39,11 @@ class ClusteringMethod:
       kept). Every row records the revision that made it; rows of an older revision are
       stale on the board and rerun by ``mbbench run`` and ``mbbench downstream``, as rows
       whose hyperparameter names changed already are.
+    * ``extraction_method``: the registered method whose labels this one's first stage
+      computes, exactly (the same seed, the hyperparameters :meth:`extraction_params` names),
+      before it goes on with :meth:`continue_from_extraction`. ``mbbench run
+      --reuse-extractions`` then takes that stage from the extraction method's stored row, so
+      a change to the later stage costs only the later stage.
     """
 
     name: ClassVar[str] = ""
@@ -46,6 +51,7 @@ class ClusteringMethod:
     parameter_constraints: ClassVar[dict[str, list[Constraint]]] = {}
     runtime_params: ClassVar[tuple[str, ...]] = ()
     revision: ClassVar[int] = 0
+    extraction_method: ClassVar[str | None] = None
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -109,6 +115,18 @@ class ClusteringMethod:
         params = self.get_params()
         runtime = {k: params.pop(k) for k in self.runtime_params if k in params}
         return params, runtime
+
+    def extraction_params(self) -> dict[str, Any]:
+        """The label-shaping hyperparameters of the ``extraction_method`` run this method begins
+        with (only for a method that names one)."""
+        raise NotImplementedError(f"{self.name} names no extraction_method")
+
+    def continue_from_extraction(self, data: Trajectories, extracted: np.ndarray,
+                                 seed: int = 0) -> np.ndarray:
+        """What ``fit_predict`` does after its first stage, given that stage's labels: the same
+        labels as ``fit_predict(data, seed=seed)`` when ``extracted`` is the extraction
+        method's with ``seed``."""
+        raise NotImplementedError(f"{self.name} names no extraction_method")
 
     @property
     def track(self) -> str:

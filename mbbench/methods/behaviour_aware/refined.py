@@ -35,14 +35,21 @@ class BehaviourAwareRefined(RefinementConfig, BehaviourAware):
         **RefinementConfig.parameter_constraints,
     }
 
-    def fit_predict(self, data, n_clusters=None, seed=0):
-        return self.refine_extraction(data, super().fit_predict(data, n_clusters, seed), seed)
+    extraction_method: ClassVar[str] = BehaviourAware.name
 
-    def refine_extraction(self, data: Trajectories, extracted: np.ndarray, seed: int = 0
-                          ) -> np.ndarray:
+    def fit_predict(self, data, n_clusters=None, seed=0):
+        return self.continue_from_extraction(data, super().fit_predict(data, n_clusters, seed),
+                                             seed)
+
+    def extraction_params(self) -> dict:
+        """behaviour-aware's hyperparameters as this instance sets them."""
+        return {name: getattr(self, name) for name in BehaviourAware.param_defaults()
+                if name not in BehaviourAware.runtime_params}
+
+    def continue_from_extraction(self, data: Trajectories, extracted: np.ndarray,
+                                 seed: int = 0) -> np.ndarray:
         """The refinement of an extraction's labels, restarted from the TAAT k-means where the
-        extraction found one cluster: what ``fit_predict`` does after the extraction, callable
-        on stored extractions (perf/refine_before_after.py)."""
+        extraction found one cluster."""
         if np.unique(extracted).size == 1:
             extracted = self.taat_start(data, seed)
         return self.refine(data, extracted, seed)
