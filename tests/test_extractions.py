@@ -10,6 +10,7 @@ import pytest
 
 from mbbench.evaluation.clustering import run_clustering
 from mbbench.evaluation.labels import LabelStore
+from mbbench.evaluation.results import ResultStore
 from mbbench.methods.base import ClusteringMethod
 from mbbench.methods.registry import isolated_registry, register_method
 
@@ -92,3 +93,19 @@ def test_a_corrupt_stored_first_stage_is_named_and_the_whole_method_runs(staged,
         row = run(TwoStage.name, results)
     assert row.ok and TwoStage.whole_runs == 1 and "extraction_from" not in row.runtime
 
+
+
+@pytest.mark.slow  # trains four tiny policies
+def test_a_downstream_run_clusters_a_staged_method_from_its_stored_first_stage(staged, tmp_path):
+    from mbbench.evaluation.downstream import run_downstream
+
+    results = tmp_path / "r.jsonl"
+    (first,) = run_clustering([FirstStage.name], ["toy-tiered"], [0], results=results,
+                              progress=False)
+    (row,) = run_downstream([TwoStage.name], ["toy-tiered"], ["bc"], [0], steps=40,
+                            eval_every=20, eval_episodes=2, results=results, progress=False,
+                            report=lambda line: None)
+    assert row.ok and TwoStage.whole_runs == 0
+    (clustering,) = [r for r in ResultStore(results).read() if r.method == TwoStage.name
+                     and r.kind == "clustering"]
+    assert clustering.runtime["extraction_from"] == first.identity_hash()

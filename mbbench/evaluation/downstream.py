@@ -13,7 +13,8 @@ headline numbers, each a policy's final online return, also on the dataset's tie
 
 The method's labels come from the results store when an earlier ``mbbench run`` kept them for
 the same method, params, dataset sha and seed; otherwise the method runs first (through the
-same campaign as ``mbbench run``, so its ARI row and labels are stored too). ``oracle`` uses
+same campaign as ``mbbench run``, with ``--reuse-extractions``, so its ARI row and labels are
+stored too). ``oracle`` uses
 the ground-truth labels. Clusters under ``min_share`` of the transitions are recorded and
 skipped. Policies are identified by their training rows (:mod:`.policies`): each is trained
 once, however many rows need it, and a killed campaign resumes with the missing ones. Seed
@@ -208,11 +209,13 @@ def _labels(methods: Sequence[str], datasets: Sequence[str], seeds: Sequence[int
             params: dict[str, dict[str, Any]], results: str | Path, workers: int,
             backend: str, progress: bool, max_memory_gb: float | None
             ) -> dict[tuple[str, str, int], ResultRow]:
-    """The clustering rows of every (method, dataset, seed): stored ones, or run now."""
+    """The clustering rows of every (method, dataset, seed): stored ones, or run now (a staged
+    method from its stored first stage where the store has it: the same labels, cheaper)."""
     if not methods:
         return {}
     rows = run_clustering(methods, datasets, seeds, params, results, workers=workers,
-                         backend=backend, progress=progress, max_memory_gb=max_memory_gb)
+                         backend=backend, progress=progress, max_memory_gb=max_memory_gb,
+                         reuse_extractions=True)
     return {(r.method, r.dataset, r.seed): r for r in rows}
 
 
