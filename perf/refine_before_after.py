@@ -24,29 +24,30 @@ import numpy as np
 
 from mbbench import catalog
 from mbbench.atomic import atomic_path, write_text_atomic
+from mbbench.evaluation.clustering import dataset_sha256
+from mbbench.evaluation.extractions import ExtractionIndex
 from mbbench.evaluation.labels import LabelStore
 from mbbench.evaluation.results import ResultStore
-from mbbench.methods import available_methods, make_method
+from mbbench.methods import make_method
 from mbbench.metrics import adjusted_rand_index
 
 
-def stored_extractions(results: Path | None) -> dict[tuple[str, int], np.ndarray]:
-    """(dataset id, seed) -> labels of the ok behaviour-aware rows of ``results`` (the latest)."""
+def stored_extractions(results: Path | None) -> list[ExtractionIndex]:
+    """The rows of ``results`` that behaviour-aware-refined continues from (none without a
+    store): the same matching as ``mbbench run --reuse-extractions``."""
     if results is None:
-        return {}
-    cls = available_methods()["behaviour-aware"]
-    defaults = {k: v for k, v in cls.param_defaults().items() if k not in cls.runtime_params}
-    store, labels = ResultStore(results), LabelStore(results)
-    return {(row.dataset, row.seed): labels.load(row) for row in store.read()
-            if row.method == "behaviour-aware" and row.status == "ok" and labels.has(row)
-            and row.params == defaults}
+        return []
+    return [ExtractionIndex(ResultStore(results).read(), LabelStore(results))]
 
 
 def extraction(dataset_id: str, data, seed: int, cache: Path,
-               stored: dict[tuple[str, int], np.ndarray]) -> tuple[np.ndarray, float | None]:
+               stored: list[ExtractionIndex]) -> tuple[np.ndarray, float | None]:
     """behaviour-aware's labels for ``seed`` (stored or cached) and its time when run now."""
-    if (dataset_id, seed) in stored:
-        return stored[dataset_id, seed], None
+    refined = make_method("behaviour-aware-refined")
+    for index in stored:
+        found = index.find(refined, dataset_id, dataset_sha256(dataset_id), seed)
+        if found is not None:
+            return found.labels, None
     path = cache / f"{dataset_id.replace('/', '_')}-seed{seed}.npy"
     if path.exists():
         return np.load(path, allow_pickle=False), None

@@ -44,9 +44,7 @@ def main() -> None:
     parser.add_argument("--cache", default="runs/refine-extractions", type=Path)
     parser.add_argument("--out", required=True, type=Path)
     args = parser.parse_args()
-    stored = {}
-    for store in STORES:
-        stored.update(stored_extractions(Path(store)))
+    stored = [index for store in STORES for index in stored_extractions(Path(store))]
     method = make_method("behaviour-aware-refined")
     lines = args.out.read_text().splitlines() if args.out.exists() else []
     for dataset_id in args.datasets.split(","):

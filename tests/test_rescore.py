@@ -8,10 +8,11 @@ import pytest
 from mbbench.board.page import render_markdown
 from mbbench.cli import main
 from mbbench.errors import MbbenchError
-from mbbench.evaluation.clustering import planned_row, run_clustering
+from mbbench.evaluation.clustering import run_clustering
 from mbbench.evaluation.labels import LabelStore, labels_sha256
 from mbbench.evaluation.rescore import rescore
 from mbbench.evaluation.results import ResultStore
+from mbbench.evaluation.rows import planned_row
 from mbbench.methods.behaviour_aware.method import BehaviourAware
 
 

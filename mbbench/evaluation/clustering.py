@@ -14,7 +14,7 @@ from mbbench.evaluation.evaluate import Job, Outcome, run_job
 from mbbench.evaluation.extractions import ExtractionIndex
 from mbbench.evaluation.labels import LabelStore
 from mbbench.evaluation.results import ResultStore
-from mbbench.evaluation.rows import ResultRow
+from mbbench.evaluation.rows import ResultRow, planned_row
 from mbbench.methods.base import ClusteringMethod, coerce_params
 from mbbench.methods.registry import get_method
 from mbbench.parallel import Crashed, memory_stop_limit, run_parallel
@@ -133,13 +133,6 @@ def _stopped_again(row: ResultRow, max_memory_gb: float | None) -> bool:
     (or ``force``)."""
     limit = memory_stop_limit(row.error)
     return limit is not None and (max_memory_gb is None or max_memory_gb <= limit)
-
-
-def planned_row(method: ClusteringMethod, dataset: str, sha256: str, seed: int) -> ResultRow:
-    """The identity-bearing part of the row a job would write (to look it up in the store)."""
-    params, _ = method.identity_params()
-    return ResultRow(method=method.name, dataset=dataset, seed=seed, params=params,
-                     dataset_sha256=sha256, method_revision=method.revision)
 
 
 def format_rows(rows: Sequence[ResultRow]) -> str:

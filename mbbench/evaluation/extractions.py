@@ -19,7 +19,7 @@ import numpy as np
 
 from mbbench.errors import MbbenchError
 from mbbench.evaluation.labels import LabelStore
-from mbbench.evaluation.rows import ResultRow
+from mbbench.evaluation.rows import ResultRow, planned_row
 from mbbench.methods.base import ClusteringMethod
 from mbbench.methods.registry import get_method
 
@@ -55,10 +55,7 @@ class ExtractionIndex:
         if method.extraction_method is None or not self._rows:
             return None
         extractor = get_method(method.extraction_method)(**method.extraction_params())
-        params, _ = extractor.identity_params()
-        planned = ResultRow(method=extractor.name, dataset=dataset, seed=seed, params=params,
-                            dataset_sha256=sha256)
-        row = self._rows.get(planned.identity())
+        row = self._rows.get(planned_row(extractor, dataset, sha256, seed).identity())
         if row is None or row.method_revision < extractor.revision:
             return None
         try:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from mbbench.errors import MbbenchError
+from mbbench.methods.base import ClusteringMethod
 
 #: Row format written by this version; older files are rewritten once, not read with shims.
 SCHEMA = 2
@@ -110,3 +111,10 @@ class ResultRow:
 def canonical_json(value: Any) -> str:
     """Key-sorted JSON: equal settings always give equal strings."""
     return json.dumps(value, sort_keys=True, default=str)
+
+
+def planned_row(method: ClusteringMethod, dataset: str, sha256: str, seed: int) -> ResultRow:
+    """The identity-bearing part of the row a job would write (to look it up in the store)."""
+    params, _ = method.identity_params()
+    return ResultRow(method=method.name, dataset=dataset, seed=seed, params=params,
+                     dataset_sha256=sha256, method_revision=method.revision)
