@@ -3,6 +3,7 @@ clusters, and leaves a correct clustering alone (planted labels on the toy)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -98,8 +99,6 @@ def test_a_fragment_its_behaviour_fits_unevenly_joins_it():
     behaviour 0 with 1.2 times its action noise (its failed pushes): behaviour 0's held-out
     policy explains none of them as well as its own trajectories, yet they sit far nearer it
     than behaviour 1, so they go back to it. The share rule alone keeps them apart."""
-    import dataclasses
-
     pair = make_toy_dataset(ToyConfig(n_behaviours=2, separation=1.0, quality_spread=0.0))
     planted = pair.labels.copy()
     noisy = np.random.default_rng(0).choice(np.flatnonzero(pair.labels == 0), 9, replace=False)
@@ -124,6 +123,40 @@ def test_small_behaviours_of_their_own_stand(easy_toy):
     assert [v["size"] for v in record["small"]] == [8, 8]
     assert not any(v["dissolved"] for v in record["small"])
     assert adjusted_rand_index(imbalanced.labels, merged) == 1.0
+
+
+@pytest.fixture(scope="module")
+def fragmented_toy():
+    """The easy toy with 36 trajectories a behaviour, behaviour 3 planted as four fragments of
+    9: each under the 10 the held-out test needs, none with a larger cluster of its behaviour
+    to dissolve into."""
+    toy = make_toy_dataset(dataclasses.replace(EASY, episodes_per_behaviour=36))
+    planted = toy.labels.copy()
+    planted[toy.labels == 3] = np.array([3, 6, 7, 8])[np.arange(36) % 4]
+    return toy, planted
+
+
+@pytest.mark.slow
+def test_one_behaviour_in_small_fragments_is_joined(fragmented_toy):
+    """No larger cluster explains the fragments, but each sits far nearer the others than any
+    larger one, so they join."""
+    toy, planted = fragmented_toy
+    merged, record = merge_once(toy, planted)
+    verdicts = [v for v in record["small"] if "cluster" in v]
+    assert [v["size"] for v in verdicts] == [9, 9, 9, 9]
+    assert not any(v["dissolved"] for v in verdicts)
+    assert sorted(record["small"][-1]["joined"]) == [6, 7, 8]
+    assert adjusted_rand_index(toy.labels, merged) == 1.0
+
+
+@pytest.mark.slow
+def test_small_fragments_stand_apart_without_the_pair_test(fragmented_toy):
+    toy, planted = fragmented_toy
+    method = make_method("behaviour-aware-refined", {"small_pairs": False})
+    refinement = Refinement(toy, method.settings(toy.n_episodes), np.random.default_rng(0),
+                            torch.Generator().manual_seed(0))
+    merged, _ = refinement.merge(planted)
+    assert np.unique(merged).size == 9
 
 
 def test_a_small_dataset_splits_off_behaviours_as_small_as_its_cluster_minimum():

@@ -22,7 +22,8 @@ class PGKMeansRefined(RefinementConfig, ClusteringMethod):
     estimates K. The hyperparameters are documented on ``RefinementConfig``."""
 
     name = "pg-kmeans-refined"
-    revision = 1  # 1: a small cluster also joins the large one far nearer it than any other
+    revision = 2  # 1: a small cluster also joins the large one far nearer it than any other;
+    #               2: two small clusters far nearer each other than any larger one join
 
     runtime_params: ClassVar[tuple[str, ...]] = ("diagnostics",)
     parameter_constraints: ClassVar[dict] = RefinementConfig.parameter_constraints

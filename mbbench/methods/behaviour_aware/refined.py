@@ -28,7 +28,8 @@ class BehaviourAwareRefined(RefinementConfig, BehaviourAware):
     """
 
     name = "behaviour-aware-refined"
-    revision = 1  # 1: a small cluster also joins the large one far nearer it than any other
+    revision = 2  # 1: a small cluster also joins the large one far nearer it than any other;
+    #               2: two small clusters far nearer each other than any larger one join
 
     parameter_constraints: ClassVar[dict] = {
         **BehaviourAwareConfig.parameter_constraints,

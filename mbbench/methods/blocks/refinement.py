@@ -22,7 +22,10 @@ clusters' policies (one Gaussian behaviour-cloning policy per cluster,
    quantile), or where one larger cluster is far nearer it than any other: its *deficit*
    there (how far its median fit falls under that cluster's own held-out median) is under
    ``relative_divergence`` of its deficit under the next one, the relative line read from
-   the small cluster's side. Otherwise it stands as a behaviour of its own.
+   the small cluster's side. Two small clusters that stand join where each is far nearer the
+   other than any larger cluster (its deficit under the other's policy under
+   ``relative_divergence`` of its deficit under the nearest larger one): fragments of one
+   behaviour that no larger cluster holds. Otherwise it stands as a behaviour of its own.
 4. **Split.** Every cluster of at least ``2 * split_min`` trajectories is cut in two by a
    2-means of its TAATs, then a Policy-Guided 2-means inside it; a half under ``split_min``
    withdraws the proposal (on a small dataset ``split_min`` is the cluster minimum, so that a
@@ -53,6 +56,7 @@ from typing import Any
 import numpy as np
 import torch
 from scipy.cluster.hierarchy import fcluster, linkage
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial.distance import squareform
 from sklearn.metrics import adjusted_rand_score
 
@@ -97,6 +101,7 @@ class RefineSettings:
     relative_divergence: float
     support_weighted: bool
     shared_trunk: bool = False
+    small_pairs: bool = False
 
 
 @dataclass
@@ -233,9 +238,10 @@ class Refinement:
     def _judge_small(self, labels: np.ndarray, small: np.ndarray, fit: np.ndarray,
                      test: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[dict[str, Any]]]:
         """(labels with the small clusters that the larger ones explain dissolved into them,
-        the dissolved clusters, the verdict on each small one). ``fit`` [E, K]: every
-        trajectory's held-out fit under every cluster's policy (NaN: not read); ``test``:
-        the held-out trajectories.
+        and with fragments of one behaviour joined (:meth:`_join_small_pairs`), the clusters
+        dissolved or joined into another, the verdict on each small one). ``fit`` [E, K]:
+        every trajectory's held-out fit under every cluster's policy (NaN: not read);
+        ``test``: the held-out trajectories.
 
         Two ways to be explained (the module docstring). The share alone keeps a fragment of a
         behaviour whose own trajectories fit it unevenly: TriFinger's expert, whose failed
@@ -248,25 +254,59 @@ class Refinement:
         held_out = [test & (labels == c) for c in large]
         own = np.array([np.quantile(fit[rows, c], _EXPLAINED) if rows.any() else np.inf
                         for rows, c in zip(held_out, large, strict=True)])
-        centre = np.array([np.median(fit[rows, c]) if rows.any() else np.nan
-                           for rows, c in zip(held_out, large, strict=True)])
+        deficit = _deficits(labels, small, fit, test)
         labels = labels.copy()
         dissolved, decisions = [], []
         for c in np.flatnonzero(small):
             members = np.flatnonzero(labels == c)
             fits = fit[np.ix_(members, large)]
             share = float(np.mean(np.nanmax(fits - own, axis=1) >= 0))  # >= 0: explained
-            deficit = np.sort(centre - np.median(fits, axis=0))  # NaN (no held-out) last
-            nearest = bool(large.size >= 2 and np.isfinite(deficit[1]) and deficit[1] > 0
-                           and deficit[0] < self.settings.relative_divergence * deficit[1])
+            to_large = np.sort(deficit[c, large])  # NaN (no held-out) last
+            nearest = bool(large.size >= 2 and np.isfinite(to_large[1]) and to_large[1] > 0
+                           and to_large[0] < self.settings.relative_divergence * to_large[1])
             gone = share >= 0.5 or nearest
             decisions.append({"cluster": int(c), "size": int(members.size),
                               "explained": round(share, 3),
-                              "deficits": np.round(deficit[:2], 4).tolist(), "dissolved": gone})
+                              "deficits": np.round(to_large[:2], 4).tolist(), "dissolved": gone})
             if gone:
                 labels[members] = large[np.argmax(fits, axis=1)]
                 dissolved.append(c)
-        return labels, np.array(dissolved, dtype=np.int64), decisions
+        if self.settings.small_pairs:
+            standing = np.setdiff1d(np.flatnonzero(small), dissolved)
+            joined = self._join_small_pairs(labels, standing, large, deficit)
+            dissolved.extend(joined)
+            if joined:
+                decisions.append({"joined": joined})
+        return labels, np.array(sorted(dissolved), dtype=np.int64), decisions
+
+    def _join_small_pairs(self, labels: np.ndarray, standing: np.ndarray, large: np.ndarray,
+                          deficit: np.ndarray) -> list[int]:
+        """Join (in ``labels``, in place) the small clusters that no larger one explains but
+        that are fragments of one behaviour; return the clusters joined into another. Two
+        such clusters are one behaviour where each one's deficit under the other's policy is
+        under ``relative_divergence`` of its deficit under the nearest larger cluster: the
+        scale of "another behaviour" is the one the larger clusters measure, not one the
+        fragments set between themselves (pooling them blind, and so judging the pool
+        against the fallback line, joined true behaviours: docs/refinement.md). One behaviour
+        in three shards is a chain of such pairs, so the joins are the components of the
+        mutual pairs, each into its largest fragment."""
+        if standing.size < 2:
+            return []
+        to_large = deficit[np.ix_(standing, large)]
+        scale = np.min(np.where(np.isnan(to_large), np.inf, to_large), axis=1)
+        measured = np.isfinite(scale) & (scale > 0)  # inf: no larger cluster held out
+        pair = deficit[np.ix_(standing, standing)]  # NaN (never close) on the diagonal
+        close = (pair < self.settings.relative_divergence * scale[:, None]) & measured[:, None]
+        _, component = connected_components(close & close.T, directed=False)
+        joined = []
+        for part in np.unique(component):
+            members = standing[component == part]
+            if members.size > 1:
+                into = members[np.argmax([(labels == c).sum() for c in members])]
+                for c in members[members != into]:
+                    labels[labels == c] = into
+                    joined.append(int(c))
+        return joined
 
     def split(self, units: np.ndarray, parent: np.ndarray) -> np.ndarray:
         """Clusters after the proposed splits whose halves differ (held-out) by at least the
@@ -396,6 +436,21 @@ def pair_lines(divergence: np.ndarray, small: np.ndarray, settings: RefineSettin
         if np.isfinite(scale):
             lines[i, j] = lines[j, i] = two_behaviour_line(scale, settings, floor)
     return lines
+
+
+def _deficits(labels: np.ndarray, small: np.ndarray, fit: np.ndarray, test: np.ndarray
+              ) -> np.ndarray:
+    """[K, K] a small cluster's *deficit* under every cluster's policy: that cluster's own
+    held-out median fit minus the small cluster's median fit there (rows of the small clusters
+    only, NaN elsewhere and under a cluster with no held-out trajectory)."""
+    k = small.size
+    centre = np.array([np.median(fit[test & (labels == j), j])
+                       if (test & (labels == j)).any() else np.nan for j in range(k)])
+    out = np.full((k, k), np.nan)
+    for c in np.flatnonzero(small):  # small clusters are read whole by every policy
+        out[c] = centre - np.median(fit[labels == c], axis=0)
+        out[c, c] = np.nan
+    return out
 
 
 def _supported_gap(better: np.ndarray, weight: np.ndarray | None, owner: np.ndarray

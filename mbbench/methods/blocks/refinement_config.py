@@ -94,6 +94,13 @@ class RefinementConfig:
         two behaviours as one (Humanoid's and Ant's fresh data, docs/refinement.md). With
         the features learned from every cluster, the heads differ by behaviour, not by data.
         False: a network per cluster, as the board's earlier rows were made.
+    small_pairs : bool
+        Two small clusters (under half of ``split_min``) that no larger cluster explains join
+        where each one's deficit under the other's policy is under ``relative_divergence`` of
+        its deficit under the nearest larger cluster: fragments of one behaviour that has no
+        larger cluster to dissolve into (Door's and Hammer's fresh imbalanced data,
+        docs/refinement.md). False: small clusters are judged against the larger ones only,
+        as the board's revision-1 rows were made.
     diagnostics : str or None
         Folder for ``refinement.json``: every round's decisions and their evidence.
     """
@@ -117,6 +124,7 @@ class RefinementConfig:
     support_weighted: bool = True
     initial_clusters: int = 12
     refine_shared_trunk: bool = True
+    small_pairs: bool = True
     diagnostics: str | None = None
 
     parameter_constraints: ClassVar[dict] = {
@@ -139,6 +147,7 @@ class RefinementConfig:
         "support_weighted": [OfType(bool)],
         "initial_clusters": POSITIVE_INT,
         "refine_shared_trunk": [OfType(bool)],
+        "small_pairs": [OfType(bool)],
         "diagnostics": [OfType(str), NONE],
     }
 
@@ -182,4 +191,5 @@ class RefinementConfig:
             merge_divergence=self.merge_divergence,
             merge_divergence_min=self.merge_divergence_min,
             relative_divergence=self.relative_divergence,
-            support_weighted=self.support_weighted, shared_trunk=self.refine_shared_trunk)
+            support_weighted=self.support_weighted, shared_trunk=self.refine_shared_trunk,
+            small_pairs=self.small_pairs)
