@@ -24,6 +24,8 @@ it square to a face is what is missing.
 
 Run (one episode traced; every PinchSettings field as JSON):
     python perf/trifinger_lift_pinch.py '{"carry": 0.0}' --seed 7000004
+or a summary line per episode over several seeds:
+    python perf/trifinger_lift_pinch.py '{"place_radius": 0.015}' --seed 7000000 --episodes 8
 """
 
 from __future__ import annotations
@@ -163,10 +165,48 @@ class _PushTo(CubeController):
         return np.broadcast_to(np.array([0.0, 0.0, CUBE_HALF_WIDTH]), (obs.shape[0], 3))
 
 
+def tilt_degrees(orientation: np.ndarray) -> float:
+    """How far the cube is rolled or pitched off resting flat on a face, in degrees: the
+    angle between the world's vertical and the nearest of the cube's three axes."""
+    x, y, z, w = orientation
+    axes_z = np.array([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
+    return float(np.degrees(np.arccos(np.clip(np.abs(axes_z).max(), 0.0, 1.0))))
+
+
+def run_episode(env, layout, settings: PinchSettings, seed: int, every: int = 0) -> dict:
+    """One episode of the pinch from ``seed``; every ``every`` steps a trace line (0: none)."""
+    controller = PinchLift(layout, settings)
+    obs, _ = env.reset(seed=seed)
+    goal = controller.pusher.task_goal(obs[None])[0]
+    highest, successes, total, placed = 0.0, 0, 0.0, None
+    for t in range(1500):
+        obs, reward, terminated, truncated, info = env.step(controller(obs, t))
+        cube = layout.take(obs, "camera_observation/object_position")
+        tilt = tilt_degrees(layout.take(obs, "camera_observation/object_orientation"))
+        if placed is None and controller.phase != "place":
+            placed = {"step": t, "off_centre_m": round(float(np.linalg.norm(cube[:2])), 3)}
+        highest, total = max(highest, float(cube[2])), total + reward
+        successes += bool(info.get("success"))
+        if every and t % every == 0:
+            tips = layout.take(obs, "robot_observation/fingertip_position").reshape(3, 3)
+            print(f"step {t:4d}  {controller.phase:8s} cube {np.round(cube, 3)}  tilt "
+                  f"{tilt:4.1f} deg  tips z {np.round(tips[:, 2], 3)}  pinch "
+                  f"{controller.pair}  saturated joints {controller.saturated}  "
+                  f"reward {reward:.3f}")
+        if terminated or truncated:
+            break
+    return {"seed": seed, "goal_z": round(float(goal[2]), 3), "highest_z": round(highest, 3),
+            "final_z": round(float(cube[2]), 3), "final_tilt_deg": round(tilt, 1),
+            "placed": placed, "return": round(total), "success_steps": successes}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("settings", nargs="?", default="{}", help="PinchSettings fields as JSON")
     parser.add_argument("--seed", type=int, default=7_000_004)
+    parser.add_argument("--episodes", type=int, default=1,
+                        help="episodes from --seed on, one summary line each (more than 1: "
+                             "no trace)")
     parser.add_argument("--every", type=int, default=100)
     args = parser.parse_args()
     given = json.loads(args.settings)
@@ -176,23 +216,10 @@ def main() -> None:
     register_trifinger_envs()
     env = gym.make("mbbench/TriFingerLift-v0")
     layout = env.unwrapped.layout
-    controller = PinchLift(layout, replace(PinchSettings(), **given))
-    obs, _ = env.reset(seed=args.seed)
-    goal = controller.pusher.task_goal(obs[None])[0]
-    highest, successes, total = 0.0, 0, 0.0
-    for t in range(1500):
-        obs, reward, terminated, truncated, info = env.step(controller(obs, t))
-        cube = layout.take(obs, "camera_observation/object_position")
-        highest, total = max(highest, float(cube[2])), total + reward
-        successes += bool(info.get("success"))
-        if t % args.every == 0:
-            print(f"step {t:4d}  {controller.phase:8s} cube {np.round(cube, 3)}  pinch "
-                  f"{controller.pair}  saturated joints {controller.saturated}  "
-                  f"reward {reward:.3f}")
-        if terminated or truncated:
-            break
-    print(f"cube highest {highest:.3f} m (at rest {CUBE_HALF_WIDTH}), goal {np.round(goal, 3)}, "
-          f"return {total:.0f}, success steps {successes}")
+    settings = replace(PinchSettings(), **given)
+    every = args.every if args.episodes == 1 else 0
+    for seed in range(args.seed, args.seed + args.episodes):
+        print(json.dumps(run_episode(env, layout, settings, seed, every)), flush=True)
     env.close()
 
 
