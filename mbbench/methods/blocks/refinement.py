@@ -444,8 +444,9 @@ def _deficits(labels: np.ndarray, small: np.ndarray, fit: np.ndarray, test: np.n
     held-out median fit minus the small cluster's median fit there (rows of the small clusters
     only, NaN elsewhere and under a cluster with no held-out trajectory)."""
     k = small.size
-    centre = np.array([np.median(fit[test & (labels == j), j])
-                       if (test & (labels == j)).any() else np.nan for j in range(k)])
+    held_out = test[None, :] & (labels[None, :] == np.arange(k)[:, None])  # [K, E]
+    centre = np.array([np.median(fit[rows, j]) if rows.any() else np.nan
+                       for j, rows in enumerate(held_out)])
     out = np.full((k, k), np.nan)
     for c in np.flatnonzero(small):  # small clusters are read whole by every policy
         out[c] = centre - np.median(fit[labels == c], axis=0)
