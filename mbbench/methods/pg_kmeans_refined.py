@@ -22,8 +22,9 @@ class PGKMeansRefined(RefinementConfig, ClusteringMethod):
     estimates K. The hyperparameters are documented on ``RefinementConfig``."""
 
     name = "pg-kmeans-refined"
-    revision = 2  # 1: a small cluster also joins the large one far nearer it than any other;
-    #               2: two small clusters far nearer each other than any larger one join
+    revision = 3  # 1: a small cluster also joins the large one far nearer it than any other;
+    #               2: two small clusters far nearer each other than any larger one join;
+    #               3: the refinement's fits draw 128 steps per cluster, not 256
 
     runtime_params: ClassVar[tuple[str, ...]] = ("diagnostics",)
     parameter_constraints: ClassVar[dict] = RefinementConfig.parameter_constraints
