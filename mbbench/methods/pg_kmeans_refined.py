@@ -19,12 +19,21 @@ from mbbench.methods.blocks.refinement_config import RefinementConfig
 @dataclass
 class PGKMeansRefined(RefinementConfig, ClusteringMethod):
     """TAAT k-means from a generous K (``initial_clusters``), then the policy refinement;
-    estimates K. The hyperparameters are documented on ``RefinementConfig``."""
+    estimates K. The hyperparameters are documented on ``RefinementConfig``; this method's
+    fits draw half the steps per cluster of ``behaviour-aware-refined``'s.
+
+    ``refine_batch_size`` is 128: an Adam step costs the batch times the clusters, and the
+    fits are nearly all of this method's time, so half the batch takes 0.68x the time (Ant
+    mixed ``-v4``), with the same K on the fresh suite (73 of 81 runs) and the board. The
+    same batch cost ``behaviour-aware-refined`` two fresh runs of K and a fresh noisy run's
+    ARI, so that method keeps 256 (docs/refinement.md, "Half the batch")."""
+
+    refine_batch_size: int = 128
 
     name = "pg-kmeans-refined"
     revision = 3  # 1: a small cluster also joins the large one far nearer it than any other;
     #               2: two small clusters far nearer each other than any larger one join;
-    #               3: the refinement's fits draw 128 steps per cluster, not 256
+    #               3: the fits draw 128 steps per cluster, not 256
 
     runtime_params: ClassVar[tuple[str, ...]] = ("diagnostics",)
     parameter_constraints: ClassVar[dict] = RefinementConfig.parameter_constraints

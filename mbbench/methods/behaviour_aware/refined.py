@@ -28,9 +28,8 @@ class BehaviourAwareRefined(RefinementConfig, BehaviourAware):
     """
 
     name = "behaviour-aware-refined"
-    revision = 3  # 1: a small cluster also joins the large one far nearer it than any other;
-    #               2: two small clusters far nearer each other than any larger one join;
-    #               3: the refinement's fits draw 128 steps per cluster, not 256
+    revision = 2  # 1: a small cluster also joins the large one far nearer it than any other;
+    #               2: two small clusters far nearer each other than any larger one join
 
     parameter_constraints: ClassVar[dict] = {
         **BehaviourAwareConfig.parameter_constraints,

@@ -36,10 +36,7 @@ class RefinementConfig:
     refine_hidden : int
         Width of each cluster policy's two hidden layers.
     refine_batch_size : int
-        Steps drawn from every cluster per Adam step, by the cluster policies and the state
-        classifier alike. An Adam step's cost is the batch times the clusters, and the fits are
-        nearly all of the refinement's time: 128 takes 0.6x the time of 256, with the same K
-        on the board and the fresh suite's hard runs (docs/refinement.md, "Revision 3").
+        Steps drawn from every cluster per Adam step.
     refine_learning_rate : float
         Adam step size of the cluster policies.
     refine_steps_per_trajectory : int
@@ -113,7 +110,7 @@ class RefinementConfig:
     refine_steps: int = 150
     refine_test_steps: int = 400
     refine_hidden: int = 64
-    refine_batch_size: int = 128
+    refine_batch_size: int = 256
     refine_learning_rate: float = 1e-3
     refine_steps_per_trajectory: int = 64
     refine_min_sampled_steps: int = 60_000
