@@ -57,7 +57,9 @@ def test_a_spurious_cluster_is_merged_and_a_tiny_one_dissolved(easy_toy):
 @pytest.mark.slow
 def test_a_collapsed_extraction_restarts_from_taat_kmeans(easy_toy, monkeypatch):
     """An extraction that finds one cluster leaves the relative line no scale: the refinement
-    starts from pg-kmeans-refined's TAAT k-means instead, and recovers the six behaviours."""
+    starts from pg-kmeans-refined's TAAT k-means instead, and recovers the six behaviours
+    (pg-kmeans-refined given behaviour-aware-refined's batch, the one setting they differ in,
+    so that the two runs are the same refinement from the same start)."""
     from mbbench.methods.behaviour_aware.method import BehaviourAware
 
     monkeypatch.setattr(BehaviourAware, "fit_predict",
@@ -65,7 +67,8 @@ def test_a_collapsed_extraction_restarts_from_taat_kmeans(easy_toy, monkeypatch)
                                                                              dtype=np.int64))
     labels = make_method("behaviour-aware-refined").fit_predict(easy_toy, seed=1)
     np.testing.assert_array_equal(
-        labels, make_method("pg-kmeans-refined").fit_predict(easy_toy, seed=1))
+        labels, make_method("pg-kmeans-refined", {"refine_batch_size": 256}).fit_predict(
+            easy_toy, seed=1))
     assert adjusted_rand_index(easy_toy.labels, labels) == 1.0
 
 
