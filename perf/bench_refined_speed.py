@@ -22,6 +22,8 @@ import re
 import time
 from pathlib import Path
 
+import numpy as np
+
 from mbbench import catalog, storage
 from mbbench.atomic import write_text_atomic
 from mbbench.evaluation.evaluate import measure
@@ -44,12 +46,6 @@ def standard_datasets() -> list[str]:
     return [dataset_id for _, dataset_id in sorted(newest.values(), key=lambda v: v[1])]
 
 
-def timed(run) -> tuple[object, float]:
-    start = time.perf_counter()
-    out = run()
-    return out, time.perf_counter() - start
-
-
 def bench(dataset_id: str, settings: dict[str, dict]) -> dict:
     """One dataset's row: behaviour-aware's time, and each setting's times, ratios, K, ARI."""
     data = catalog.load_dataset(dataset_id)
@@ -58,18 +54,17 @@ def bench(dataset_id: str, settings: dict[str, dict]) -> dict:
     row = {"dataset": dataset_id, "episodes": data.n_episodes,
            "behaviour_aware_s": round(base_s, 1)}
     for name, params in settings.items():
-        refined = make_method("behaviour-aware-refined", params)
-        labels, added = timed(lambda m=refined: m.continue_from_extraction(
-            data, extraction.labels, seed=0))
-        fast = make_method("pg-kmeans-refined", params)
-        fast_labels, fast_s = timed(lambda m=fast: m.fit_predict(data, seed=0))
+        start = time.perf_counter()
+        labels = make_method("behaviour-aware-refined", params).continue_from_extraction(
+            data, extraction.labels, seed=0)
+        added = time.perf_counter() - start
+        fast = measure("pg-kmeans-refined", data, seed=0, params=params).row  # as timed as base
         row[name] = {
             "refined_ratio": round((base_s + added) / base_s, 3), "refinement_s": round(added, 1),
-            "refined_k": int(len(set(labels.tolist()))),
+            "refined_k": int(np.unique(labels).size),
             "refined_ari": round(adjusted_rand_index(data.labels, labels), 4),
-            "fast_ratio": round(fast_s / base_s, 3), "fast_s": round(fast_s, 1),
-            "fast_k": int(len(set(fast_labels.tolist()))),
-            "fast_ari": round(adjusted_rand_index(data.labels, fast_labels), 4)}
+            "fast_ratio": round(fast.time_s / base_s, 3), "fast_s": round(fast.time_s, 1),
+            "fast_k": fast.k_estimated, "fast_ari": round(fast.ari_episode, 4)}
     return row
 
 
@@ -85,10 +80,10 @@ def table(rows: list[dict], settings: list[str]) -> str:
                          f"{s['fast_ratio']:.2f} | {s['fast_k']}, {s['fast_ari']:.3f} |")
     for name in settings:
         worst = max(rows, key=lambda r: r[name]["refined_ratio"])
-        fastest_worst = max(rows, key=lambda r: r[name]["fast_ratio"])
+        fast_worst = max(rows, key=lambda r: r[name]["fast_ratio"])
         lines.append(f"\n{name}: refined at most {worst[name]['refined_ratio']:.2f}x "
                      f"({worst['dataset']}), pg-kmeans-refined at most "
-                     f"{fastest_worst[name]['fast_ratio']:.2f}x ({fastest_worst['dataset']})")
+                     f"{fast_worst[name]['fast_ratio']:.2f}x ({fast_worst['dataset']})")
     return "\n".join(lines)
 
 
