@@ -285,11 +285,28 @@ PUSH_RECIPES = scripted_recipes(
                                             ("rest_reach", -0.034), ("rest_lift", 0.114)))),
     episode_steps=750, six_transitions=25_000, pair_transitions=45_000, select_episodes=24)
 
-_TRIFINGER_NOTE = (
-    "TriFinger Push in simulation (trifinger-rl-datasets' SimTriFingerCubeEnv, the "
-    "mbbench[trifinger] extra) with scripted behaviour policies; no reference returns, so "
-    "normalised scores are not reported and the tier scale runs from the idle controller"
-)
+def _floor_carry(behaviour: Behaviour) -> Behaviour:
+    """A Push behaviour on Lift, carrying the cube to the goal's xy on the floor (``lift`` 0):
+    no controller here lifts the cube and holds it (docs/generation.md, "Lift")."""
+    return Behaviour(behaviour.name, behaviour.tier, (*behaviour.params, ("lift", 0.0)))
+
+
+#: Lift behaviours: Push's, each carrying the cube under the goal instead of up to it. Their
+#: returns come from how near the goal pose the cube ends, so the tiers measure how far under
+#: the goal each one brings it; none succeeds. Screened with perf/trifinger_screen.py --task
+#: trifinger-lift before they are collected.
+LIFT_RECIPES = scripted_recipes(
+    six=tuple(_floor_carry(b) for b in PUSH_RECIPES["standard"].behaviours),
+    pair=tuple(_floor_carry(b) for b in PUSH_RECIPES["pair"].behaviours),
+    episode_steps=1500, six_transitions=25_000, pair_transitions=45_000, select_episodes=12)
+
+def _trifinger_note(task: str, caveat: str = "") -> str:
+    """The board's note for a TriFinger task; ``caveat`` says what its behaviours cannot do."""
+    return (f"TriFinger {task} in simulation (trifinger-rl-datasets' SimTriFingerCubeEnv, the "
+            "mbbench[trifinger] extra) with scripted behaviour policies; no reference returns, "
+            "so normalised scores are not reported and the tier scale runs from the idle "
+            f"controller{caveat}")
+
 
 _ADROIT_NOTE = (
     "Door and Hammer run on mbbench/AdroitHand*-v2: gymnasium-robotics 1.4.2's v1 with upstream "
@@ -321,7 +338,13 @@ TASKS: dict[str, Task] = {
              D4RL_SOURCE, PEN_RECIPES, _ADROIT_NOTE, register=_ADROIT_REGISTER),
         Task("trifinger-push", "mbbench/TriFingerPush-v0", "trifinger", None, None,
              "no reference returns (tiers: idle controller = 0, best behaviour = 1)",
-             PUSH_RECIPES, _TRIFINGER_NOTE,
+             PUSH_RECIPES, _trifinger_note("Push"),
+             register="mbbench.generate.trifinger_env:register_trifinger_envs"),
+        Task("trifinger-lift", "mbbench/TriFingerLift-v0", "trifinger", None, None,
+             "no reference returns (tiers: idle controller = 0, best behaviour = 1); no "
+             "behaviour lifts the cube: each carries it under the goal",
+             LIFT_RECIPES,
+             _trifinger_note("Lift", "; no behaviour lifts the cube, so none succeeds"),
              register="mbbench.generate.trifinger_env:register_trifinger_envs"),
         Task("toy", "mbbench/PointMass-v0", "toy", None, None,
              "synthetic task (mbbench.generate.toy); no reference returns",
