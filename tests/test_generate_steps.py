@@ -232,10 +232,10 @@ def test_generation_rejects_bad_tasks_presets_and_stages(tmp_path):
         generation_tasks("hoper")
     with pytest.raises(MbbenchError, match="built on the fly"):
         generation_tasks("toy")
-    assert "toy" not in generation_tasks("all") and len(generation_tasks("all")) == 9
+    assert "toy" not in generation_tasks("all") and len(generation_tasks("all")) == 10
     # "all" means the tasks that have the preset: TriFinger has no smoke, only it has pair
     assert "trifinger-push" not in generation_tasks("all", "smoke")
-    assert generation_tasks("all", "pair") == ["trifinger-push"]
+    assert generation_tasks("all", "pair") == ["trifinger-push", "trifinger-lift"]
     with pytest.raises(MbbenchError, match="unknown preset 'big'"):
         Generation(["hopper"], "big", workdir=tmp_path)
     with pytest.raises(MbbenchError, match="unknown stage 'cook'"):

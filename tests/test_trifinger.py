@@ -171,3 +171,29 @@ def test_a_scripted_behaviour_rolls_out_the_same_bytes_twice(push):
     first = rollout(4)
     assert first.tobytes() == rollout(4).tobytes()
     assert not np.array_equal(first[-1], rollout(5)[-1])  # the noise seed matters
+
+
+@pytest.mark.slow
+def test_a_lift_behaviour_carries_the_cube_under_the_goal_and_does_not_lift_it():
+    """trifinger-lift's behaviours are Push's with ``lift`` 0 (tasks.LIFT_RECIPES): seed 1's
+    goal is 5.6 cm up; the expert pinch brings the cube under it and keeps it on the table."""
+    from mbbench.tasks import get_task
+
+    expert = get_task("trifinger-lift").recipes["pair"].collected[0]
+    assert dict(expert.params)["lift"] == 0.0
+    env = TriFingerCubeEnv(difficulty=4, episode_length=1500)
+    try:
+        policy = CubeController(ControllerParams(**dict(expert.params)), env.layout,
+                                lift_task=True)
+        observations, _ = _rollout(env, 1, 500, policy)
+        def centre(key: str) -> np.ndarray:
+            return env.layout.take(observations, key).reshape(-1, 8, 3).mean(axis=1)
+
+        cube, goal = centre("camera_observation/object_keypoints"), \
+            centre("desired_goal/object_keypoints")[0]
+        assert goal[2] > 0.05
+        assert np.linalg.norm((cube[0] - goal)[:2]) > 0.08
+        assert np.linalg.norm((cube[-1] - goal)[:2]) < 0.03
+        assert np.abs(cube[:, 2] - 0.0325).max() < 0.01  # never lifted
+    finally:
+        env.close()
