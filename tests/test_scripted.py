@@ -142,20 +142,27 @@ def test_a_trifinger_task_without_the_extra_says_how_to_install_it(monkeypatch):
         make_env(get_task("trifinger-push")).reset(seed=0)
 
 
-def test_the_committed_zoo_holds_both_trifinger_push_layouts():
+@pytest.mark.parametrize(("task", "preset", "select_episodes"), [
+    ("trifinger-push", "standard", 24), ("trifinger-push", "pair", 24),
+    ("trifinger-lift", "pair", 12)])
+def test_the_committed_zoo_holds_each_trifinger_layout(task, preset, select_episodes):
     """`--from-zoo` on the published controllers: every file matches its sha256, the labels
-    follow the recipes, and each selection records how its tiers were measured."""
+    follow the recipes, each selection records how its tiers were measured, and the tiers
+    hold in every published dataset's collected data (Lift's pair is not apart on its 12
+    select episodes, only in the 31 collected each: zoo/README.md)."""
+    import json
     from pathlib import Path
 
     zoo = Path(__file__).resolve().parents[1] / "zoo"
-    recipes = get_task("trifinger-push").recipes
-    for preset in ("standard", "pair"):
-        selection = selection_from_zoo(zoo, "trifinger-push", preset)
-        assert [p["controller"] for p in selection["policies"]] == [
-            b.name for b in recipes[preset].collected]
-        assert [p["tier"] for p in selection["policies"]] == [
-            b.tier for b in recipes[preset].collected]
-        assert selection["tiers_apart"] and selection["reevaluated"]["episodes"] == 24
+    recipe = get_task(task).recipes[preset]
+    selection = selection_from_zoo(zoo, task, preset)
+    assert [p["controller"] for p in selection["policies"]] == [b.name for b in recipe.collected]
+    assert [p["tier"] for p in selection["policies"]] == [b.tier for b in recipe.collected]
+    assert selection["reevaluated"]["episodes"] == select_episodes
+    assert selection["tiers_apart"] == (task == "trifinger-push")
+    published = json.loads((zoo / "datasets.json").read_text())["datasets"]
+    built = [v for k, v in published.items() if k.startswith(f"mbbench/{task}/{preset}-")]
+    assert built and all(v["collected_tiers"]["ordered"] for v in built)
 
 
 def test_the_select_stage_measures_each_behaviour_once_and_resumes_from_its_cache(
