@@ -177,7 +177,24 @@ def test_rows_on_an_old_dataset_version_are_stale_and_never_averaged():
     assert ("| hopper (standard) | v1 | **missed** (see zoo/README.md) | hold, clearly apart "
             "(gaps +0.200, +0.300) | v2 (AVX2) |") in datasets
     assert datasets.count("| hopper (standard) |") == 1
+    assert "- **hopper**" not in datasets  # a task without notes gets none
     assert "## Stale rows" not in render_markdown(rows[2:], figure=None, manifest=entries)
+
+
+def test_the_datasets_section_carries_each_boarded_tasks_notes():
+    """Lift's caveat (no behaviour lifts the cube) is printed beside its scores, once."""
+    row = ResultRow(method="kmeans-taat", track="given-k", seed=0, status="ok",
+                    params=KMEANS_TAAT_PARAMS, dataset="mbbench/trifinger-lift/pair-mixed-v0",
+                    task="trifinger-lift", preset="pair", variant="mixed", dataset_sha256="s",
+                    ari=1.0, ari_episode=1.0, nmi=1.0, k_estimated=2, k_true=2, time_s=1.0)
+    entries = {f"mbbench/trifinger-lift/pair-{variant}-v0": {
+        "sha256": "s" if variant == "mixed" else variant, "task": "trifinger-lift",
+        "preset": "pair", "variant": variant} for variant in ("mixed", "noisy")}
+    datasets = render_markdown([row], figure=None, manifest=entries).split("## Datasets")[1]
+    datasets = datasets.split("\n## ")[0]
+    assert datasets.count("- **trifinger-lift**:") == 1
+    assert "no behaviour lifts the cube" in datasets
+    assert "trifinger-push" not in datasets  # only the tasks on the board
 
 
 def test_fresh_suite_rows_get_their_own_section_and_stay_out_of_the_board(results):

@@ -47,6 +47,7 @@ from mbbench.generate.manifest import (
 )
 from mbbench.layout import ANALYSES_FOLDER
 from mbbench.methods.registry import available_methods
+from mbbench.tasks import TASKS
 
 OLDER_DATASET = "older dataset version"
 OLDER_METHOD = "older version of the method"
@@ -138,6 +139,14 @@ def _datasets_table(entries: dict[str, dict[str, Any]]) -> list[str]:
                    "tiers in the collected data", "other builds"], body)
 
 
+def _task_notes(entries: dict[str, dict[str, Any]]) -> list[str]:
+    """One bullet per built-in task with datasets on the board whose ``notes`` say what its
+    data is and is not (TriFinger Lift: no behaviour lifts the cube), so that a reader of a
+    score sees the caveat beside it rather than only in the dataset's metadata."""
+    tasks = sorted({entry.get("task") for entry in current_entries(entries).values()} & set(TASKS))
+    return [f"- **{name}**: {TASKS[name].notes}." for name in tasks if TASKS[name].notes]
+
+
 def _other_builds_of(entries: dict[str, dict[str, Any]], dataset_id: str) -> str:
     """The other builds of a version's recipe (the one it was rebuilt from, its published
     rebuilds) and its equivalent builds, each with the torch kernel set that built it."""
@@ -226,6 +235,9 @@ def render_markdown(rows: Sequence[ResultRow], figure: str | None = FIGURE_NAME,
                   "where unrecorded): a published rebuild of the version, or the build it was "
                   "rebuilt from; the board measures the version itself.", ""]
         lines += _datasets_table(manifest) + [""]
+        notes = _task_notes(manifest)
+        if notes:
+            lines += ["Task notes:", ""] + notes + [""]
     for variant in grid.variants():
         lines += [f"## ARI: {variant}", ""] + ari_table(grid, variant) + [""]
     if figure:
