@@ -144,7 +144,11 @@ def _task_notes(entries: dict[str, dict[str, Any]]) -> list[str]:
     data is and is not (TriFinger Lift: no behaviour lifts the cube), so that a reader of a
     score sees the caveat beside it rather than only in the dataset's metadata."""
     tasks = sorted({entry.get("task") for entry in current_entries(entries).values()} & set(TASKS))
-    return [f"- **{name}**: {TASKS[name].notes}." for name in tasks if TASKS[name].notes]
+    by_note: dict[str, list[str]] = defaultdict(list)
+    for name in tasks:
+        if TASKS[name].notes:
+            by_note[TASKS[name].notes.rstrip(".")].append(name)
+    return [f"- **{', '.join(names)}**: {note}." for note, names in by_note.items()]
 
 
 def _other_builds_of(entries: dict[str, dict[str, Any]], dataset_id: str) -> str:
