@@ -300,6 +300,7 @@ LIFT_RECIPES = scripted_recipes(
     pair=tuple(_floor_carry(b) for b in PUSH_RECIPES["pair"].behaviours),
     episode_steps=1500, six_transitions=25_000, pair_transitions=45_000, select_episodes=12)
 
+
 def _trifinger_note(task: str, caveat: str = "") -> str:
     """The board's note for a TriFinger task; ``caveat`` says what its behaviours cannot do."""
     return (f"TriFinger {task} in simulation (trifinger-rl-datasets' SimTriFingerCubeEnv, the "
@@ -314,6 +315,7 @@ _ADROIT_NOTE = (
 )
 
 _ADROIT_REGISTER = "mbbench.generate.adroit_v2:register_adroit_envs"
+_TRIFINGER_REGISTER = "mbbench.generate.trifinger_env:register_trifinger_envs"
 
 TASKS: dict[str, Task] = {
     task.name: task
@@ -339,13 +341,13 @@ TASKS: dict[str, Task] = {
         Task("trifinger-push", "mbbench/TriFingerPush-v0", "trifinger", None, None,
              "no reference returns (tiers: idle controller = 0, best behaviour = 1)",
              PUSH_RECIPES, _trifinger_note("Push"),
-             register="mbbench.generate.trifinger_env:register_trifinger_envs"),
+             register=_TRIFINGER_REGISTER),
         Task("trifinger-lift", "mbbench/TriFingerLift-v0", "trifinger", None, None,
              "no reference returns (tiers: idle controller = 0, best behaviour = 1); no "
              "behaviour lifts the cube: each carries it under the goal",
              LIFT_RECIPES,
              _trifinger_note("Lift", "; no behaviour lifts the cube, so none succeeds"),
-             register="mbbench.generate.trifinger_env:register_trifinger_envs"),
+             register=_TRIFINGER_REGISTER),
         Task("toy", "mbbench/PointMass-v0", "toy", None, None,
              "synthetic task (mbbench.generate.toy); no reference returns",
              register="mbbench.generate.point_mass:register_point_mass"),

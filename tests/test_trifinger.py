@@ -186,6 +186,7 @@ def test_a_lift_behaviour_carries_the_cube_under_the_goal_and_does_not_lift_it()
         policy = CubeController(ControllerParams(**dict(expert.params)), env.layout,
                                 lift_task=True)
         observations, _ = _rollout(env, 1, 500, policy)
+
         def centre(key: str) -> np.ndarray:
             return env.layout.take(observations, key).reshape(-1, 8, 3).mean(axis=1)
 
