@@ -54,17 +54,30 @@ def test_a_spurious_cluster_is_merged_and_a_tiny_one_dissolved(easy_toy):
     assert adjusted_rand_index(easy_toy.labels, labels) == 1.0
 
 
+def test_nothing_to_judge_is_one_cluster_or_only_clusters_too_small_for_a_policy():
+    method = make_method("behaviour-aware-refined")  # split_min 20: judged from 10
+    assert method.nothing_to_judge(np.zeros(50, dtype=np.int64))
+    assert method.nothing_to_judge(np.arange(62) // 7)  # nine fragments of 6-7
+    assert not method.nothing_to_judge(np.r_[np.zeros(10), np.arange(40) // 5])
+    assert not method.nothing_to_judge(np.arange(40) // 20)
+
+
 @pytest.mark.slow
-def test_a_collapsed_extraction_restarts_from_taat_kmeans(easy_toy, monkeypatch):
-    """An extraction that finds one cluster leaves the relative line no scale: the refinement
-    starts from pg-kmeans-refined's TAAT k-means instead, and recovers the six behaviours
+@pytest.mark.parametrize("extracted", [
+    lambda n: np.zeros(n, dtype=np.int64),  # one cluster: no scale for the line
+    lambda n: np.arange(n) // 8,  # fragments of 8, under the 10 a held-out policy needs
+], ids=["one-cluster", "only-small-clusters"])
+def test_an_extraction_with_nothing_to_judge_restarts_from_taat_kmeans(easy_toy, monkeypatch,
+                                                                       extracted):
+    """An extraction that finds one cluster leaves the relative line no scale, and one of only
+    small clusters leaves no rule that could join them: the refinement starts from
+    pg-kmeans-refined's TAAT k-means instead, and recovers the six behaviours
     (pg-kmeans-refined given behaviour-aware-refined's batch, the one setting they differ in,
     so that the two runs are the same refinement from the same start)."""
     from mbbench.methods.behaviour_aware.method import BehaviourAware
 
     monkeypatch.setattr(BehaviourAware, "fit_predict",
-                        lambda self, data, n_clusters=None, seed=0: np.zeros(data.n_episodes,
-                                                                             dtype=np.int64))
+                        lambda self, data, n_clusters=None, seed=0: extracted(data.n_episodes))
     labels = make_method("behaviour-aware-refined").fit_predict(easy_toy, seed=1)
     np.testing.assert_array_equal(
         labels, make_method("pg-kmeans-refined", {"refine_batch_size": 256}).fit_predict(

@@ -2,7 +2,8 @@
 :mod:`mbbench.methods.blocks.refinement` (absorb, reassign, split, merge), which fixes the
 clusters and their number. It estimates K and is never told it. An extraction that finds a
 single cluster leaves the refinement's relative line no scale (only the fallback line, which a
-split of six behaviours in one cluster did not reach on the toy and on fresh Humanoid): the
+split of six behaviours in one cluster did not reach on the toy and on fresh Humanoid), and
+one of only clusters too small to be judged leaves no rule that could touch them: the
 refinement then starts from ``pg-kmeans-refined``'s TAAT k-means instead."""
 
 from __future__ import annotations
@@ -28,8 +29,9 @@ class BehaviourAwareRefined(RefinementConfig, BehaviourAware):
     """
 
     name = "behaviour-aware-refined"
-    revision = 2  # 1: a small cluster also joins the large one far nearer it than any other;
-    #               2: two small clusters far nearer each other than any larger one join
+    revision = 3  # 1: a small cluster also joins the large one far nearer it than any other;
+    #               2: two small clusters far nearer each other than any larger one join;
+    #               3: an extraction of only unjudgeable small clusters restarts from TAAT
 
     parameter_constraints: ClassVar[dict] = {
         **BehaviourAwareConfig.parameter_constraints,
@@ -50,7 +52,7 @@ class BehaviourAwareRefined(RefinementConfig, BehaviourAware):
     def continue_from_extraction(self, data: Trajectories, extracted: np.ndarray,
                                  seed: int = 0) -> np.ndarray:
         """The refinement of an extraction's labels, restarted from the TAAT k-means where the
-        extraction found one cluster."""
-        if np.unique(extracted).size == 1:
+        extraction gives it nothing to judge by (:meth:`nothing_to_judge`)."""
+        if self.nothing_to_judge(extracted):
             extracted = self.taat_start(data, seed)
         return self.refine(data, extracted, seed)

@@ -156,6 +156,16 @@ class RefinementConfig:
         return single_thread_kmeans(taat(data), min(self.initial_clusters, data.n_episodes),
                                     10, seed)
 
+    def nothing_to_judge(self, first: np.ndarray) -> bool:
+        """Whether a first clustering gives the refinement nothing to judge by: a single
+        cluster (the relative line has no other to take its scale from), or only clusters
+        under ``split_min / 2`` trajectories, too small for a held-out policy of their own,
+        with no larger cluster whose policies could judge them. TriFinger's extraction can
+        return just its seed subsets (ten clusters of 6-8 episodes on Lift's pair), and every
+        rule then leaves them as they are (docs/refinement.md)."""
+        sizes = np.unique(first, return_counts=True)[1]
+        return sizes.size == 1 or bool(sizes.max() < self.split_min / 2)
+
     def refine(self, data: Trajectories, first: np.ndarray, seed: int = 0) -> np.ndarray:
         """The refinement alone, from given labels (an extraction's, or any clustering's)."""
         rng = np.random.default_rng([seed, 1])  # its own stream: the first clustering's is kept
