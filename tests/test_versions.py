@@ -9,7 +9,7 @@ from mbbench.d4rl_io import write_npz
 from mbbench.errors import MbbenchError
 from mbbench.generate import manifest
 from mbbench.generate.mix import mix_task
-from mbbench.generate.pipeline import Generation, kernel_hint, record_rebuilds, unpublished
+from mbbench.generate.pipeline import Generation, record_rebuilds, unpublished
 from mbbench.generate.toy import ToyConfig, make_toy_dataset
 from mbbench.provenance import machine
 from mbbench.tasks import VARIANTS
@@ -103,14 +103,6 @@ def test_a_zoo_rebuild_that_matches_no_published_bytes_is_named_with_the_stack(t
     assert "the published one's: AVX512" in warnings[0]
     unrecorded = unpublished({"mbbench/pen/standard-mixed-v2": "zzz"}, zoo_manifest)
     assert "the published one's: unrecorded" in unrecorded[0]
-
-
-def test_the_warning_names_the_published_kernels_where_this_cpu_runs_them():
-    assert "ATEN_CPU_CAPABILITY=avx2" in kernel_hint("AVX512", ["AVX2"])
-    assert "ATEN_CPU_CAPABILITY=default" in kernel_hint("AVX2", ["DEFAULT", "unrecorded"])
-    assert kernel_hint("AVX2", ["AVX512"]) == ""  # a higher set than the CPU has
-    assert kernel_hint("AVX2", ["AVX2"]) == ""  # the same set: the kernels are not the cause
-    assert kernel_hint("ZVECTOR", ["DEFAULT"]) == ""  # not an x86 set
 
 
 def test_a_rebuild_is_published_beside_the_version_it_rebuilds(tmp_path, datasets_root,

@@ -181,27 +181,9 @@ def unpublished(outputs: dict[str, str], zoo_manifest: Path) -> list[str]:
         warnings.append(f"warning: {dataset} matches no dataset published in {zoo_manifest}, so "
                         f"it got a new version. Installed: {stack} (pyproject.toml pins the "
                         f"zoo's); torch CPU kernels here: {here}, the published one's: "
-                        f"{', '.join(built)}.{kernel_hint(here, built)} If the stack matches, "
+                        f"{', '.join(built)}. If the stack matches, "
                         "--record-rebuild publishes it as this machine's rebuild")
     return warnings
-
-
-#: torch's x86 kernel sets, each a superset of the ones before it: a CPU runs its own and any
-#: lower one when ``ATEN_CPU_CAPABILITY`` names it
-_KERNEL_ORDER = ("DEFAULT", "AVX2", "AVX512")
-
-
-def kernel_hint(here: str, built: Sequence[str]) -> str:
-    """How to roll out with the published build's kernel set, where this CPU can run it: a
-    lower x86 set than the CPU's own (AVX2 on an AVX512 machine gave the AVX2 build's bytes
-    for every task; docs/generation.md). Empty where no published set is one this CPU runs."""
-    if here not in _KERNEL_ORDER:
-        return ""
-    runnable = [b for b in built if b in _KERNEL_ORDER[:_KERNEL_ORDER.index(here)]]
-    if not runnable:
-        return ""
-    return (f" This CPU also runs the published kernels: rerun with "
-            f"ATEN_CPU_CAPABILITY={runnable[-1].lower()} for their bytes.")
 
 
 def record_rebuilds(outputs: dict[str, str], zoo_manifest: Path) -> dict[str, str | None]:
