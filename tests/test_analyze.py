@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -56,6 +58,25 @@ def test_the_command_writes_every_table_and_figure(tmp_path):
                  "tsne-toy.png"):
         assert (out / name).stat().st_size > 0, name
     assert "| toy | " in (out / "README.md").read_text()
+
+
+def test_the_tsne_panels_take_a_rerun_measurements_labels_not_the_replaced_ones(tmp_path, toy):
+    """A rerun whose labels changed overwrites the labels sidecar of the earlier row with the
+    same identity; that row is superseded, so its labels are not read (nor refused)."""
+    from mbbench.analyze.report import _stored_labels
+    from mbbench.evaluation.clustering import run_clustering
+    from mbbench.evaluation.labels import LabelStore, compact, labels_sha256
+    from mbbench.evaluation.results import ResultStore
+
+    store = tmp_path / "rows.jsonl"
+    run_clustering(["kmeans-taat"], ["toy"], [0], results=store, progress=False)
+    (first,) = ResultStore(store).read()
+    rerun = np.arange(toy.n_episodes) % first.k_true  # another partition than k-means'
+    again = dataclasses.replace(first, labels_sha256=labels_sha256(rerun))
+    ResultStore(store).append(again)
+    LabelStore(store).save(again, rerun)
+    found = _stored_labels(toy, [store])
+    np.testing.assert_array_equal(found["kmeans-taat"], compact(rerun))
 
 
 @pytest.mark.slow

@@ -22,7 +22,7 @@ from mbbench.atomic import write_text_atomic
 from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
 from mbbench.evaluation.labels import LabelStore
-from mbbench.evaluation.results import ResultStore
+from mbbench.evaluation.results import ResultStore, latest_rows
 from mbbench.features import taat
 from mbbench.figures import pyplot, save_figure
 
@@ -105,11 +105,13 @@ def _name(data: Trajectories) -> str:
 
 def _stored_labels(data: Trajectories, results: Sequence[str | Path]
                    ) -> dict[str, np.ndarray]:
-    """Each method's seed-0 episode labels on this dataset, from the results stores."""
+    """Each method's seed-0 episode labels on this dataset, from the results stores: the
+    latest row of each measurement only, since a rerun's labels replace the earlier row's
+    sidecar, which then no longer matches it."""
     found: dict[str, np.ndarray] = {}
     for path in results:
         store = LabelStore(path)
-        for row in ResultStore(path).read():
+        for row in latest_rows(ResultStore(path).read()):
             if (row.kind == "clustering" and row.ok and row.seed == 0
                     and row.dataset_sha256 == data.sha256() and store.has(row)
                     and row.label_level == "episode"):
