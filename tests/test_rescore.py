@@ -1,5 +1,6 @@
 """Stored labels and `mbbench rescore`: rows reproduce from what the methods returned."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -46,6 +47,21 @@ def test_rescore_reports_and_repairs_a_changed_score(results, capsys):
     assert "1 row(s) differ" in capsys.readouterr().err
     assert main(["rescore", "--results", str(results), "--write"]) == 0
     assert {r.outcome for r in rescore([results])} == {"same"}
+
+
+def test_a_row_a_rerun_replaced_is_superseded_not_an_error(results):
+    """A rerun of the same measurement with other labels overwrites the labels sidecar; the
+    earlier row is kept in the file, reported as superseded, and the rerun rescores."""
+    first = ResultStore(results).read()[0]
+    rerun = np.arange(len(LabelStore(results).load(first))) % 2
+    again = dataclasses.replace(first, labels_sha256=labels_sha256(rerun))
+    ResultStore(results).append(again)
+    LabelStore(results).save(again, rerun)
+    outcomes = [r.outcome for r in rescore([results]) if r.row.identity() == first.identity()]
+    assert outcomes == ["superseded", "differs"]  # the rerun's labels give other scores
+    assert main(["rescore", "--results", str(results), "--write"]) == 0
+    assert len(ResultStore(results).read()) == 5  # the superseded row is kept
+    assert {r.outcome for r in rescore([results])} == {"same", "superseded"}
 
 
 def test_replaced_or_missing_labels_are_named(results):

@@ -17,7 +17,7 @@ from mbbench.data import Trajectories
 from mbbench.errors import MbbenchError
 from mbbench.evaluation.evaluate import apply_scores, validate_labels
 from mbbench.evaluation.labels import LabelStore
-from mbbench.evaluation.results import ResultStore
+from mbbench.evaluation.results import ResultStore, latest_rows
 from mbbench.evaluation.rows import ResultRow
 
 SCORE_FIELDS = ("ari", "ari_episode", "nmi", "k_estimated", "k_true")
@@ -25,7 +25,8 @@ SCORE_FIELDS = ("ari", "ari_episode", "nmi", "k_estimated", "k_true")
 
 @dataclass
 class Rescored:
-    """One row's rescore: ``same``, ``differs``, ``no-labels``, ``failed-row`` or ``error``."""
+    """One row's rescore: ``same``, ``differs``, ``no-labels``, ``failed-row``, ``error`` or
+    ``superseded`` (a later row of the same measurement replaced it, and its labels)."""
 
     file: str
     row: ResultRow
@@ -39,7 +40,12 @@ def rescore_file(path: str | Path) -> list[Rescored]:
     store, labels = ResultStore(path), LabelStore(path)
     datasets: dict[str, Trajectories] = {}
     out = []
-    for row in store.read():
+    rows = store.read()
+    latest = {id(row) for row in latest_rows(rows)}
+    for row in rows:
+        if id(row) not in latest:  # a rerun's labels overwrote this row's sidecar
+            out.append(Rescored(str(path), row, "superseded"))
+            continue
         if row.kind != "clustering":  # downstream rows score policies, not labels
             out.append(Rescored(str(path), row, "downstream"))
             continue
@@ -91,7 +97,7 @@ def format_rescore(results: Sequence[Rescored]) -> str:
         mine = [r for r in results if r.file == file]
         counts = {o: sum(r.outcome == o for r in mine)
                   for o in ("same", "differs", "no-labels", "failed-row", "error",
-                            "downstream")}
+                            "downstream", "superseded")}
         lines.append(f"{file}: " + ", ".join(f"{n} {o}" for o, n in counts.items() if n))
         for r in mine:
             if r.outcome in ("differs", "error"):
