@@ -31,8 +31,8 @@ from mbbench.evaluation.results import ResultStore, latest_rows
 from mbbench.methods import make_method
 from mbbench.methods.blocks.refinement import Refinement
 
-#: the covariance floor of gmm-bic-taat: this share of the features' mean variance
-VARIANCE_FLOOR = 0.01
+#: gmm-bic-taat's covariance floor: this share of the features' mean variance
+VARIANCE_FLOOR = make_method("gmm-bic-taat").variance_floor
 
 
 def mixture_two_way(self: Refinement, members: np.ndarray) -> np.ndarray:

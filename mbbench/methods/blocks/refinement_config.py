@@ -156,15 +156,21 @@ class RefinementConfig:
         return single_thread_kmeans(taat(data), min(self.initial_clusters, data.n_episodes),
                                     10, seed)
 
+    @property
+    def judge_min(self) -> float:
+        """Fewest trajectories of a cluster whose own held-out policy judges a merge: half of
+        ``split_min`` (the held-out half then learns from at least ``split_min / 4``)."""
+        return self.split_min / 2
+
     def nothing_to_judge(self, first: np.ndarray) -> bool:
         """Whether a first clustering gives the refinement nothing to judge by: a single
         cluster (the relative line has no other to take its scale from), or only clusters
-        under ``split_min / 2`` trajectories, too small for a held-out policy of their own,
+        under :attr:`judge_min` trajectories, too small for a held-out policy of their own,
         with no larger cluster whose policies could judge them. TriFinger's extraction can
         return just its seed subsets (ten clusters of 6-8 episodes on Lift's pair), and every
         rule then leaves them as they are (docs/refinement.md)."""
         sizes = np.unique(first, return_counts=True)[1]
-        return sizes.size == 1 or bool(sizes.max() < self.split_min / 2)
+        return sizes.size == 1 or bool(sizes.max() < self.judge_min)
 
     def refine(self, data: Trajectories, first: np.ndarray, seed: int = 0) -> np.ndarray:
         """The refinement alone, from given labels (an extraction's, or any clustering's)."""
@@ -197,7 +203,7 @@ class RefinementConfig:
             learning_rate=self.refine_learning_rate,
             steps_per_trajectory=self.sampled_steps_per_trajectory(n_episodes),
             min_cluster=min_cluster, split_min=min(self.split_min, min_cluster),
-            judge_min=self.split_min / 2, split_divergence=self.split_divergence,
+            judge_min=self.judge_min, split_divergence=self.split_divergence,
             merge_divergence=self.merge_divergence,
             merge_divergence_min=self.merge_divergence_min,
             relative_divergence=self.relative_divergence,
