@@ -242,11 +242,13 @@ TRIFINGER_FRESH_SIGMA = 0.03
 
 
 def scripted_recipes(six: tuple[Behaviour, ...], pair: tuple[Behaviour, ...],
-                     episode_steps: int, six_transitions: int, pair_transitions: int,
+                     six_transitions: int, pair_transitions: int,
                      select_episodes: int) -> dict[str, Recipe]:
     """A scripted task's presets: ``standard`` (six behaviours), ``pair`` (the paper's expert
     and weak) and ``fresh`` (the pair's behaviours, the layout on the board, from other seeds
-    under other noise for a third fewer episodes). The pair collects each behaviour from
+    under other noise, :data:`FRESH_EPISODES` per behaviour as every task's fresh data, so
+    that the imbalanced variant's minority keeps 8 episodes, above every method's cluster
+    minimum; Lift's ``fresh-v0`` had 20, and 4). The pair collects each behaviour from
     episode seeds of its own: on shared seeds (Push ``pair-v0``) every method grouped the
     episodes by their seed, whose cube pose and goal are most of a state's variance. The six
     keep ``standard-v0``'s shared seeds (``seed_stride=0``), on which its tiers were measured,
@@ -258,9 +260,8 @@ def scripted_recipes(six: tuple[Behaviour, ...], pair: tuple[Behaviour, ...],
                       seed_stride=seed_stride)
 
     paper_pair = recipe(pair, pair_transitions, SEED_STRIDE)
-    fresh_episodes = max(1, (2 * pair_transitions) // (3 * episode_steps))
     return {"standard": recipe(six, six_transitions, seed_stride=0), "pair": paper_pair,
-            "fresh": fresh_recipe(paper_pair, TRIFINGER_FRESH_SIGMA, fresh_episodes)}
+            "fresh": fresh_recipe(paper_pair, TRIFINGER_FRESH_SIGMA)}
 
 
 #: Push behaviours: fingertip impedance controllers (mbbench.generate.trifinger_controller)
@@ -283,7 +284,7 @@ PUSH_RECIPES = scripted_recipes(
                                                ("rest_reach", 0.05), ("rest_lift", 0.04))),
           Behaviour("pinch-02-up", "weak", (("fingers", "02"), *PUSH_PINCH, ("carry", 0.8),
                                             ("rest_reach", -0.034), ("rest_lift", 0.114)))),
-    episode_steps=750, six_transitions=25_000, pair_transitions=45_000, select_episodes=24)
+    six_transitions=25_000, pair_transitions=45_000, select_episodes=24)
 
 def _floor_carry(behaviour: Behaviour) -> Behaviour:
     """A Push behaviour on Lift, carrying the cube to the goal's xy on the floor (``lift`` 0):
@@ -298,7 +299,7 @@ def _floor_carry(behaviour: Behaviour) -> Behaviour:
 LIFT_RECIPES = scripted_recipes(
     six=tuple(_floor_carry(b) for b in PUSH_RECIPES["standard"].behaviours),
     pair=tuple(_floor_carry(b) for b in PUSH_RECIPES["pair"].behaviours),
-    episode_steps=1500, six_transitions=25_000, pair_transitions=45_000, select_episodes=12)
+    six_transitions=25_000, pair_transitions=45_000, select_episodes=12)
 
 
 def _trifinger_note(task: str, caveat: str = "") -> str:
