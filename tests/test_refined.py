@@ -200,7 +200,7 @@ def test_two_small_behaviours_in_one_cluster_are_split_on_a_small_dataset():
         labels, policies = refinement.reassign(joined)
         refinement.merge(labels)  # the scale the split is judged against
         units, parent = refinement.propose_splits(labels, policies, np.arange(labels.max() + 1))
-        split = refinement.split(units, parent)
+        split, _ = refinement.split(units, parent)
         (verdict,) = [d for d in refinement.log[-1]["decisions"] if d["sizes"] == [8, 8]]
         stood += verdict["split"]
         if verdict["split"]:
@@ -386,3 +386,17 @@ def test_shared_trunk_members_differ_only_in_their_heads():
     halves.start_from(source, np.array([2, 2]))
     fit = source.trajectory_fit()[:, [2, 2]]
     assert np.allclose(halves.trajectory_fit(), fit, atol=1e-5)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("second_cut", [True, False])
+def test_a_refused_first_cut_gets_the_mixtures_cut(easy_toy, monkeypatch, second_cut):
+    """Two behaviours in one cluster, and a first cut that crosses them (halves of random
+    trajectories, as the TAAT 2-means crossed TriFinger's two pinches): its halves are one
+    behaviour to the held-out test, so it is refused, and only the mixture's cut, the second
+    proposal, splits the two apart."""
+    monkeypatch.setattr(Refinement, "_two_way_taat",
+                        lambda self, members: (np.arange(members.size) % 2).astype(np.int64))
+    merged = np.where(easy_toy.labels == 1, 0, easy_toy.labels)
+    labels = refine(easy_toy, merged, refine_rounds=1, mixture_second_cut=second_cut)
+    assert (adjusted_rand_index(easy_toy.labels, labels) == 1.0) is second_cut

@@ -7,10 +7,10 @@ well-known ways to choose K.
 from __future__ import annotations
 
 import numpy as np
-from sklearn.mixture import GaussianMixture
 
 from mbbench.features import taat_features
 from mbbench.methods.base import ClusteringMethod
+from mbbench.methods.blocks.mixture import VARIANCE_FLOOR, floored_mixture
 from mbbench.methods.constraints import TAAT_CONSTRAINTS, Interval, Options
 
 
@@ -47,7 +47,7 @@ class GMMBICTAAT(ClusteringMethod):
     }
 
     def __init__(self, max_k: int = 12, covariance_type: str = "diag", n_init: int = 3,
-                 min_points_per_component: int = 5, variance_floor: float = 1e-2,
+                 min_points_per_component: int = 5, variance_floor: float = VARIANCE_FLOOR,
                  standardise: bool = False, feature: str = "mean"):
         self.max_k = max_k
         self.covariance_type = covariance_type
@@ -63,14 +63,11 @@ class GMMBICTAAT(ClusteringMethod):
         if n < 2:
             return np.zeros(n, dtype=np.int64)
         rng = np.random.default_rng(seed)
-        # Without a floor, BIC rewards components that shrink onto single points.
-        reg_covar = max(self.variance_floor * float(features.var(axis=0).mean()), 1e-12)
         largest_k = max(1, min(self.max_k, n // self.min_points_per_component))
         best_bic, best_model = np.inf, None
         for k in range(1, largest_k + 1):
-            model = GaussianMixture(k, covariance_type=self.covariance_type, n_init=self.n_init,
-                                    reg_covar=reg_covar, random_state=int(rng.integers(2**31 - 1)))
-            model.fit(features)
+            model = floored_mixture(features, k, self.variance_floor, self.covariance_type,
+                                    self.n_init, int(rng.integers(2**31 - 1)))
             bic = model.bic(features)
             if bic < best_bic:
                 best_bic, best_model = bic, model

@@ -26,9 +26,14 @@ class PGKMeansRefined(RefinementConfig, ClusteringMethod):
     fits are nearly all of this method's time, so half the batch takes 0.68x the time (Ant
     mixed ``-v4``), with the same K on the fresh suite (73 of 81 runs) and the board. The
     same batch cost ``behaviour-aware-refined`` two fresh runs of K and a fresh noisy run's
-    ARI, so that method keeps 256 (docs/refinement.md, "Half the batch")."""
+    ARI, so that method keeps 256 (docs/refinement.md, "Half the batch").
+
+    ``mixture_second_cut`` is off: the second cut was measured on ``behaviour-aware-refined``
+    only, on its stored extractions; this method's rows are full runs, and they keep the
+    2-means cut alone until it is measured here."""
 
     refine_batch_size: int = 128
+    mixture_second_cut: bool = False
 
     name = "pg-kmeans-refined"
     revision = 3  # 1: a small cluster also joins the large one far nearer it than any other;

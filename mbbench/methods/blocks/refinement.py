@@ -50,6 +50,7 @@ reassignment settles the boundaries. Policies learn from, and judge, at most
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -64,6 +65,7 @@ from mbbench.data import Trajectories
 from mbbench.features import taat
 from mbbench.methods.blocks.cluster_policies import ClusterPolicies, StepSample
 from mbbench.methods.blocks.kmeans import single_thread_kmeans
+from mbbench.methods.blocks.mixture import VARIANCE_FLOOR, floored_mixture
 from mbbench.methods.blocks.state_support import StateSupport, overlap_weight
 
 _NEVER = 1e6  # a divergence no merge threshold reaches
@@ -102,6 +104,7 @@ class RefineSettings:
     support_weighted: bool
     shared_trunk: bool = False
     small_pairs: bool = False
+    mixture_second_cut: bool = False
 
 
 @dataclass
@@ -128,8 +131,7 @@ class Refinement:
             k_in = int(labels.max()) + 1
             reassigned, policies = self.reassign(self.absorb(labels))
             merged, kept = self.merge(reassigned)
-            units, parent = self.propose_splits(merged, policies, kept)
-            labels = self.split(units, parent)
+            labels = self.split_all(merged, policies, kept)
             settled = adjusted_rand_score(reassigned, labels) == 1.0  # no merge, no split
             self.log.append({"round": round_, "k_in": k_in, "k_out": int(labels.max() + 1),
                              "settled": bool(settled)})
@@ -174,18 +176,41 @@ class Refinement:
         slim.start_from(policies, kept)
         return _compact(labels), slim
 
-    def propose_splits(self, labels: np.ndarray, policies: ClusterPolicies, kept: np.ndarray
-                       ) -> tuple[np.ndarray, np.ndarray]:
+    def split_all(self, labels: np.ndarray, policies: ClusterPolicies, kept: np.ndarray
+                  ) -> np.ndarray:
+        """Labels after every split that stands: the TAAT 2-means cut first, and, with
+        ``mixture_second_cut``, a diagonal Gaussian mixture's cut of each cluster whose first
+        cut was refused. The two cut differently: the 2-means along the direction of largest
+        spread, which on TriFinger crosses two pinches whose resting fingers differ in a few
+        features only; the mixture by the features' variances, which separates those pinches,
+        while on Ant's imbalanced data it isolated the falling episodes where the 2-means had
+        found the weak twins (docs/refinement.md)."""
+        units, parent = self.propose_splits(labels, policies, kept)
+        first, refused = self.split(units, parent)
+        if not (self.settings.mixture_second_cut and refused.size):
+            return first
+        units, parent = self.propose_splits(labels, policies, kept, self._two_way_mixture,
+                                            among=refused)
+        second, _ = self.split(units, parent)
+        # a cluster is cut by at most one of the two: the pair of labels names every part
+        return _compact(first * (int(second.max()) + 1) + second)
+
+    def propose_splits(self, labels: np.ndarray, policies: ClusterPolicies, kept: np.ndarray,
+                       cut: Callable[[np.ndarray], np.ndarray] | None = None,
+                       among: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(unit of every trajectory, the cluster each unit came from): clusters big enough
-        are cut in two by TAAT 2-means then a Policy-Guided 2-means inside them, both halves
-        starting from the cluster's policy (``policies[kept[c]]`` for cluster c)."""
+        (or the clusters ``among``, whatever an earlier round said of them) are cut in two by
+        ``cut`` (default: the TAAT 2-means) then a Policy-Guided 2-means inside them, both
+        halves starting from the cluster's policy (``policies[kept[c]]`` for cluster c)."""
+        cut = self._two_way_taat if cut is None else cut
         k = int(labels.max()) + 1
         sizes = np.bincount(labels, minlength=k)
         units = 2 * labels
-        for c in np.flatnonzero(sizes >= 2 * self.settings.split_min):
+        candidates = np.flatnonzero(sizes >= 2 * self.settings.split_min)
+        for c in candidates if among is None else among:
             members = np.flatnonzero(labels == c)
-            if not self._judged_whole(members):
-                units[members] += self._two_way_taat(members)
+            if among is not None or not self._judged_whole(members):
+                units[members] += cut(members)
         if np.array_equal(units, 2 * labels):  # nothing to propose: no reassignment to pay
             return labels.copy(), np.arange(k)
         present = np.bincount(units, minlength=2 * k) > 0
@@ -308,17 +333,17 @@ class Refinement:
                     joined.append(int(c))
         return joined
 
-    def split(self, units: np.ndarray, parent: np.ndarray) -> np.ndarray:
-        """Clusters after the proposed splits whose halves differ (held-out) by at least the
-        parent's line (:func:`two_behaviour_line`, from its nearest other cluster) are kept;
-        the others rejoin."""
+    def split(self, units: np.ndarray, parent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(clusters after the proposed splits whose halves differ (held-out) by at least the
+        parent's line (:func:`two_behaviour_line`, from its nearest other cluster), the
+        others rejoined; the parents whose split was refused)."""
         n_units = int(units.max()) + 1
         if n_units == parent.max() + 1:  # nothing proposed
-            return parent[units]
+            return parent[units], np.zeros(0, dtype=np.int64)
         divergence = self.held_out_divergence(units, n_units, siblings_only=parent)[0]
         cluster = parent.copy()
         next_cluster = int(parent.max()) + 1
-        decisions = []
+        decisions, refused = [], []
         for p in np.unique(parent):
             halves = np.flatnonzero(parent == p)
             if halves.size == 2:
@@ -334,8 +359,9 @@ class Refinement:
                     next_cluster += 1
                 else:
                     self.kept_whole.append(np.flatnonzero(parent[units] == p))
+                    refused.append(int(p))
         self.log.append({"step": "split", "decisions": decisions})
-        return _compact(cluster[units])
+        return _compact(cluster[units]), np.array(refused, dtype=np.int64)
 
     # ------------------------------------------------------------------ the evidence
     def held_out_divergence(self, units: np.ndarray, n_units: int,
@@ -394,6 +420,14 @@ class Refinement:
     def _two_way_taat(self, members: np.ndarray) -> np.ndarray:
         """0/1: a two-way k-means of the members' TAATs."""
         return single_thread_kmeans(self.taat[members], 2, 4, int(self.rng.integers(2**31 - 1)))
+
+    def _two_way_mixture(self, members: np.ndarray) -> np.ndarray:
+        """0/1: a two-component diagonal Gaussian mixture of the members' TAATs, with
+        gmm-bic-taat's variance floor."""
+        features = self.taat[members]
+        model = floored_mixture(features, 2, VARIANCE_FLOOR,
+                                random_state=int(self.rng.integers(2**31 - 1)))
+        return model.predict(features).astype(np.int64)
 
 
 def two_behaviour_line(scale: float, settings: RefineSettings, floor: float) -> float:

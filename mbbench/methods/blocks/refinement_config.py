@@ -101,6 +101,14 @@ class RefinementConfig:
         larger cluster to dissolve into (Door's and Hammer's fresh imbalanced data,
         docs/refinement.md). False: small clusters are judged against the larger ones only,
         as the board's revision-1 rows were made.
+    mixture_second_cut : bool
+        A cluster whose split by the TAAT 2-means is refused is proposed once more, cut by
+        a two-component diagonal Gaussian mixture of its TAATs instead (gmm-bic-taat's model
+        at K 2), and split where those halves reach the line. TriFinger's two pinches differ
+        in a few features that the 2-means cut crosses, and the weak twins of Ant's and
+        Humanoid's imbalanced data in features the mixture alone does not weigh, so neither
+        cut serves alone (docs/refinement.md, "The mixture as a second cut"). False: the
+        2-means cut alone.
     diagnostics : str or None
         Folder for ``refinement.json``: every round's decisions and their evidence.
     """
@@ -125,6 +133,7 @@ class RefinementConfig:
     initial_clusters: int = 12
     refine_shared_trunk: bool = True
     small_pairs: bool = True
+    mixture_second_cut: bool = True
     diagnostics: str | None = None
 
     parameter_constraints: ClassVar[dict] = {
@@ -148,6 +157,7 @@ class RefinementConfig:
         "initial_clusters": POSITIVE_INT,
         "refine_shared_trunk": [OfType(bool)],
         "small_pairs": [OfType(bool)],
+        "mixture_second_cut": [OfType(bool)],
         "diagnostics": [OfType(str), NONE],
     }
 
@@ -208,4 +218,4 @@ class RefinementConfig:
             merge_divergence_min=self.merge_divergence_min,
             relative_divergence=self.relative_divergence,
             support_weighted=self.support_weighted, shared_trunk=self.refine_shared_trunk,
-            small_pairs=self.small_pairs)
+            small_pairs=self.small_pairs, mixture_second_cut=self.mixture_second_cut)
