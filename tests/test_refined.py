@@ -222,7 +222,14 @@ def test_decisions_and_their_evidence_go_to_the_diagnostics(easy_toy, tmp_path):
     assert len(merge["divergence"]) == 6 and merge["sizes"] == [40] * 6
     assert np.shape(merge["lines"]) == (6, 6)  # each pair's line beside its divergence
     split = report["decisions"][2]
+    assert split["cut"] == "2-means"
     assert all({"divergence", "line", "split"} <= set(d) for d in split["decisions"])
+    refused = {d["cluster"] for d in split["decisions"] if not d["split"]}
+    assert refused  # six pure behaviours: no split of theirs stands
+    # the mixture's proposals follow, for none but the clusters whose 2-means cut was refused
+    second = report["decisions"][3]
+    assert second["step"] == "split" and second["cut"] == "mixture"
+    assert {d["cluster"] for d in second["decisions"]} <= refused
 
 
 @pytest.mark.slow

@@ -191,7 +191,7 @@ class Refinement:
             return first
         units, parent = self.propose_splits(labels, policies, kept, self._two_way_mixture,
                                             among=refused)
-        second, _ = self.split(units, parent)
+        second, _ = self.split(units, parent, cut="mixture")
         # a cluster is cut by at most one of the two: the pair of labels names every part
         return _compact(first * (int(second.max()) + 1) + second)
 
@@ -333,10 +333,12 @@ class Refinement:
                     joined.append(int(c))
         return joined
 
-    def split(self, units: np.ndarray, parent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def split(self, units: np.ndarray, parent: np.ndarray, cut: str = "2-means"
+              ) -> tuple[np.ndarray, np.ndarray]:
         """(clusters after the proposed splits whose halves differ (held-out) by at least the
         parent's line (:func:`two_behaviour_line`, from its nearest other cluster), the
-        others rejoined; the parents whose split was refused)."""
+        others rejoined; the parents whose split was refused). ``cut`` names the proposal's
+        first cut in the log."""
         n_units = int(units.max()) + 1
         if n_units == parent.max() + 1:  # nothing proposed
             return parent[units], np.zeros(0, dtype=np.int64)
@@ -360,7 +362,7 @@ class Refinement:
                 else:
                     self.kept_whole.append(np.flatnonzero(parent[units] == p))
                     refused.append(int(p))
-        self.log.append({"step": "split", "decisions": decisions})
+        self.log.append({"step": "split", "cut": cut, "decisions": decisions})
         return _compact(cluster[units]), np.array(refused, dtype=np.int64)
 
     # ------------------------------------------------------------------ the evidence
