@@ -405,5 +405,6 @@ def test_a_refused_first_cut_gets_the_mixtures_cut(easy_toy, monkeypatch, second
     monkeypatch.setattr(Refinement, "_two_way_taat",
                         lambda self, members: (np.arange(members.size) % 2).astype(np.int64))
     merged = np.where(easy_toy.labels == 1, 0, easy_toy.labels)
-    labels = refine(easy_toy, merged, refine_rounds=1, mixture_second_cut=second_cut)
+    labels = refine(easy_toy, merged, refine_rounds=1, refine_pg_rounds=2, refine_steps=50,
+                    refine_test_steps=100, mixture_second_cut=second_cut)
     assert (adjusted_rand_index(easy_toy.labels, labels) == 1.0) is second_cut
