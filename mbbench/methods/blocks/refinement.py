@@ -30,7 +30,10 @@ clusters' policies (one Gaussian behaviour-cloning policy per cluster,
    2-means of its TAATs, then a Policy-Guided 2-means inside it; a half under ``split_min``
    withdraws the proposal (on a small dataset ``split_min`` is the cluster minimum, so that a
    behaviour as small as the smallest cluster kept can still be split off). A split stands
-   where the halves' held-out divergence reaches the line. A cluster whose split an earlier
+   where the halves' held-out divergence reaches the line. With ``mixture_second_cut``, a
+   cluster whose split is refused is proposed once more, cut by a two-component diagonal
+   Gaussian mixture of its TAATs instead of the 2-means (:meth:`Refinement.split_all`). A
+   cluster whose split an earlier
    round rejected is not proposed again while its members stay mostly the same
    (``_KEPT_WHOLE_OVERLAP`` of them, by Jaccard index): a reassignment that moves a few
    boundary trajectories does not make a new behaviour.
