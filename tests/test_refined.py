@@ -72,15 +72,16 @@ def test_an_extraction_with_nothing_to_judge_restarts_from_taat_kmeans(easy_toy,
     """An extraction that finds one cluster leaves the relative line no scale, and one of only
     small clusters leaves no rule that could join them: the refinement starts from
     pg-kmeans-refined's TAAT k-means instead, and recovers the six behaviours
-    (pg-kmeans-refined given behaviour-aware-refined's batch, the one setting they differ in,
-    so that the two runs are the same refinement from the same start)."""
+    (pg-kmeans-refined given behaviour-aware-refined's batch and second cut, the settings they
+    differ in, so that the two runs are the same refinement from the same start)."""
     from mbbench.methods.behaviour_aware.method import BehaviourAware
 
     monkeypatch.setattr(BehaviourAware, "fit_predict",
                         lambda self, data, n_clusters=None, seed=0: extracted(data.n_episodes))
     labels = make_method("behaviour-aware-refined").fit_predict(easy_toy, seed=1)
     np.testing.assert_array_equal(
-        labels, make_method("pg-kmeans-refined", {"refine_batch_size": 256}).fit_predict(
+        labels, make_method("pg-kmeans-refined", {"refine_batch_size": 256,
+                                                  "mixture_second_cut": True}).fit_predict(
             easy_toy, seed=1))
     assert adjusted_rand_index(easy_toy.labels, labels) == 1.0
 
