@@ -20,9 +20,7 @@ import argparse
 import json
 from pathlib import Path
 
-import numpy as np
 from refine_before_after import score, stored_extractions
-from sklearn.mixture import GaussianMixture
 
 from mbbench import catalog
 from mbbench.atomic import write_text_atomic
@@ -30,18 +28,6 @@ from mbbench.evaluation.clustering import dataset_sha256
 from mbbench.evaluation.results import ResultStore, latest_rows
 from mbbench.methods import make_method
 from mbbench.methods.blocks.refinement import Refinement
-
-#: gmm-bic-taat's covariance floor: this share of the features' mean variance
-VARIANCE_FLOOR = make_method("gmm-bic-taat").variance_floor
-
-
-def mixture_two_way(self: Refinement, members: np.ndarray) -> np.ndarray:
-    """0/1: a two-component diagonal Gaussian mixture of the members' TAATs."""
-    features = self.taat[members]
-    floor = max(VARIANCE_FLOOR * float(features.var(axis=0).mean()), 1e-12)
-    mixture = GaussianMixture(2, covariance_type="diag", n_init=3, reg_covar=floor,
-                              random_state=int(self.rng.integers(2**31 - 1)))
-    return mixture.fit(features).predict(features).astype(np.int64)
 
 
 def main() -> None:
@@ -55,8 +41,9 @@ def main() -> None:
     stored = stored_extractions(args.results)
     current = {(r.dataset, r.seed): r for r in latest_rows(ResultStore(args.results).read())
                if r.kind == "clustering" and r.method == "behaviour-aware-refined"}
-    Refinement._two_way_taat = mixture_two_way
-    method = make_method("behaviour-aware-refined")
+    Refinement._two_way_taat = Refinement._two_way_mixture  # the second cut's, as the first
+    # the mixture as the only cut: the experiment before the second cut (revision 4)
+    method = make_method("behaviour-aware-refined", {"mixture_second_cut": False})
     lines = args.out.read_text().splitlines() if args.out.exists() else []
     for dataset_id in args.datasets.split(","):
         data = catalog.load_dataset(dataset_id)

@@ -209,8 +209,7 @@ class Refinement:
         k = int(labels.max()) + 1
         sizes = np.bincount(labels, minlength=k)
         units = 2 * labels
-        candidates = np.flatnonzero(sizes >= 2 * self.settings.split_min)
-        for c in candidates if among is None else among:
+        for c in np.flatnonzero(sizes >= 2 * self.settings.split_min) if among is None else among:
             members = np.flatnonzero(labels == c)
             if among is not None or not self._judged_whole(members):
                 units[members] += cut(members)

@@ -107,7 +107,7 @@ class RefinementConfig:
         at K 2), and split where those halves reach the line. TriFinger's two pinches differ
         in a few features that the 2-means cut crosses, and the weak twins of Ant's and
         Humanoid's imbalanced data in features the mixture alone does not weigh, so neither
-        cut serves alone (docs/refinement.md, "The mixture as a second cut"). False: the
+        cut serves alone (docs/refinement.md, "Revision 4"). False: the
         2-means cut alone.
     diagnostics : str or None
         Folder for ``refinement.json``: every round's decisions and their evidence.
