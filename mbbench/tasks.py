@@ -105,6 +105,16 @@ class Recipe:
     #: seeds between behaviours' first episodes; 0: every behaviour starts from the same
     #: seeds (common random numbers: the tiers compare on the same start states)
     seed_stride: int = SEED_STRIDE
+    #: "module:function" of ``(env, first observation) -> float``: the behaviours' episode
+    #: seeds are dealt from one pool in blocks of alike starts by it
+    #: (:mod:`mbbench.generate.start_plan`), instead of the stride; needs
+    #: ``episodes_per_policy``
+    matched_starts: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.matched_starts and self.episodes_per_policy < 1:
+            raise MbbenchError("a recipe with matched_starts sets episodes_per_policy: the "
+                               "plan deals a known number of episodes to every behaviour")
 
     @property
     def scripted(self) -> bool:
@@ -242,49 +252,57 @@ TRIFINGER_FRESH_SIGMA = 0.03
 
 
 def scripted_recipes(six: tuple[Behaviour, ...], pair: tuple[Behaviour, ...],
-                     six_transitions: int, pair_transitions: int,
+                     six_episodes: int, pair_transitions: int,
                      select_episodes: int) -> dict[str, Recipe]:
     """A scripted task's presets: ``standard`` (six behaviours), ``pair`` (the paper's expert
-    and weak) and ``fresh`` (the pair's behaviours, the layout on the board, from other seeds
-    under other noise, :data:`FRESH_EPISODES` per behaviour as every task's fresh data, so
-    that the imbalanced variant's minority keeps 8 episodes, above every method's cluster
-    minimum; Lift's ``fresh-v0`` had 20, and 4). The pair collects each behaviour from
-    episode seeds of its own: on shared seeds (Push ``pair-v0``) every method grouped the
-    episodes by their seed, whose cube pose and goal are most of a state's variance. The six
-    keep ``standard-v0``'s shared seeds (``seed_stride=0``), on which its tiers were measured,
-    until a six that the methods can tell apart is found (docs/generation.md)."""
-    def recipe(behaviours: tuple[Behaviour, ...], transitions: int, seed_stride: int) -> Recipe:
+    and weak) and ``fresh`` (the pair's behaviours from other seeds under other noise,
+    :data:`FRESH_EPISODES` per behaviour as every task's fresh data, so that the imbalanced
+    variant's minority keeps 8 episodes, above every method's cluster minimum; Lift's
+    ``fresh-v0`` had 20, and 4). Every behaviour is collected from episode seeds of its own:
+    on shared seeds (Push ``pair-v0``, ``standard-v0``) every method grouped the episodes by
+    their seed, whose cube pose and goal are most of a state's variance. The six are close
+    in return, so their seeds are dealt in blocks of alike starts (``matched_starts``, the
+    cube's distance from the goal: :mod:`mbbench.generate.start_plan`), ``six_episodes``
+    each, so that their tiers compare on the same spread of starts; the pair's tiers are far
+    enough apart to hold on seeds drawn apart (docs/generation.md)."""
+    def recipe(behaviours: tuple[Behaviour, ...], transitions: int, **layout: Any) -> Recipe:
         # one env per process: the simulator, not the (per-row) controller, sets the pace
         return Recipe("scripted", 0, 0, 0, 0, transitions, TRIFINGER_SIGMA, n_envs=1,
                       collect_envs=1, select_episodes=select_episodes, behaviours=behaviours,
-                      seed_stride=seed_stride)
+                      **layout)
 
-    paper_pair = recipe(pair, pair_transitions, SEED_STRIDE)
-    return {"standard": recipe(six, six_transitions, seed_stride=0), "pair": paper_pair,
+    paper_pair = recipe(pair, pair_transitions)
+    six_layout = recipe(six, 0, episodes_per_policy=six_episodes,
+                        matched_starts="mbbench.generate.trifinger_env:cube_goal_distance")
+    return {"standard": six_layout, "pair": paper_pair,
             "fresh": fresh_recipe(paper_pair, TRIFINGER_FRESH_SIGMA)}
 
 
 #: Push behaviours: fingertip impedance controllers (mbbench.generate.trifinger_controller)
-#: that differ in grasp, gains and forces; the select stage measures their tiers, and
-#: zoo/README.md lists them with their returns and success rates (why these: the screening
-#: there). The pair layout is the paper's, one expert and one weaker behaviour: two pinches
-#: whose resting fingers differ (finger 2 held out, finger 1 folded up), so that k-means on
-#: TAAT splits them (perf/trifinger_screen.py --pairs; a same-grasp pair was never split).
+#: that differ in grasp, gains, forces and the pose of a finger that takes no part; the select
+#: stage measures their tiers, and zoo/README.md lists them with their returns and success
+#: rates (why these: the screening there and in docs/generation.md). The pair layout is the
+#: paper's, one expert and one weaker behaviour: two pinches whose resting fingers differ
+#: (finger 2 held out, finger 1 folded up), so that k-means on TAAT splits them
+#: (perf/trifinger_screen.py --pairs; a same-grasp pair was never split). The six: two
+#: three-finger surround grasps apart in gains (experts), the 0-1 pinch with finger 2 held out
+#: or folded up (intermediates), the 0-2 pinch folded up and a slow surround (weak).
 PUSH_IDLE = Behaviour("idle", FLOOR_TIER, (("carry", 0.0),))
 PUSH_PINCH = (("grip", 0.5), ("kd", 1.0))
+HELD_OUT = (("rest_reach", 0.05), ("rest_lift", 0.04))  # the resting finger 5 cm out, 4 up
+FOLDED_UP = (("rest_reach", -0.034), ("rest_lift", 0.114))  # and folded up toward its base
+PINCH_01 = (("fingers", "01"), *PUSH_PINCH, ("carry", 1.5))
+PINCH_02 = (("fingers", "02"), *PUSH_PINCH, ("carry", 0.8))
 PUSH_RECIPES = scripted_recipes(
     six=(PUSH_IDLE, Behaviour("surround-fast", "expert"),
          Behaviour("surround-stiff", "expert", (("kp", 220.0), ("max_force", 1.0))),
-         Behaviour("push-gentle", "intermediate", (("grasp", "push"), ("carry", 0.8))),
-         Behaviour("push-fast", "intermediate", (("grasp", "push"), ("carry", 1.8))),
-         Behaviour("surround-lazy", "weak", (("carry", 0.4),)),
-         Behaviour("push-lazy", "weak", (("grasp", "push"), ("carry", 0.25)))),
-    pair=(PUSH_IDLE,
-          Behaviour("pinch-01-out", "expert", (("fingers", "01"), *PUSH_PINCH, ("carry", 1.5),
-                                               ("rest_reach", 0.05), ("rest_lift", 0.04))),
-          Behaviour("pinch-02-up", "weak", (("fingers", "02"), *PUSH_PINCH, ("carry", 0.8),
-                                            ("rest_reach", -0.034), ("rest_lift", 0.114)))),
-    six_transitions=25_000, pair_transitions=45_000, select_episodes=24)
+         Behaviour("pinch-01-out", "intermediate", (*PINCH_01, *HELD_OUT)),
+         Behaviour("pinch-01-up", "intermediate", (*PINCH_01, *FOLDED_UP)),
+         Behaviour("pinch-02-up", "weak", (*PINCH_02, *FOLDED_UP)),
+         Behaviour("surround-lazy", "weak", (("carry", 0.4),))),
+    pair=(PUSH_IDLE, Behaviour("pinch-01-out", "expert", (*PINCH_01, *HELD_OUT)),
+          Behaviour("pinch-02-up", "weak", (*PINCH_02, *FOLDED_UP))),
+    six_episodes=34, pair_transitions=45_000, select_episodes=24)
 
 def _floor_carry(behaviour: Behaviour) -> Behaviour:
     """A Push behaviour on Lift, carrying the cube to the goal's xy on the floor (``lift`` 0):
@@ -299,7 +317,7 @@ def _floor_carry(behaviour: Behaviour) -> Behaviour:
 LIFT_RECIPES = scripted_recipes(
     six=tuple(_floor_carry(b) for b in PUSH_RECIPES["standard"].behaviours),
     pair=tuple(_floor_carry(b) for b in PUSH_RECIPES["pair"].behaviours),
-    six_transitions=25_000, pair_transitions=45_000, select_episodes=12)
+    six_episodes=30, pair_transitions=45_000, select_episodes=12)
 
 
 def _trifinger_note(task: str, caveat: str = "") -> str:

@@ -1,8 +1,9 @@
 """Stage 3, collect: roll every selected behaviour policy out with exploration noise.
 
 Behaviour ``label`` uses episode seeds ``collect_seed + label * seed_stride + j`` (the recipe's;
-a stride of 0 gives every behaviour the same seeds; each is the env reset seed and the seed of
-the episode's N(0, sigma) action noise, see ``rollout``), keeps whole episodes until
+a stride of 0 gives every behaviour the same seeds), or those the job's start plan gives it (a
+recipe's ``matched_starts``, :mod:`.start_plan`); each is the env reset seed and the seed of
+the episode's N(0, sigma) action noise, see ``rollout``. It keeps whole episodes until
 ``transitions_per_policy`` is reached (or collects ``episodes_per_policy`` of them, the
 fresh-data suite's), and is written to
 ``collect/behaviour-<label>.npz`` with a ``.json`` record. A finished behaviour whose record
@@ -38,6 +39,7 @@ class CollectJob:
     sha256: str  # expected sha256 of the weights file
     out: str  # .npz path
     progress: bool = False
+    seeds: tuple[int, ...] = ()  # the start plan's episode seeds; empty: from the stride
 
 
 def first_episode_seed(label: int, collect_seed: int = COLLECT_SEED,
@@ -55,9 +57,12 @@ def expected_record(job: CollectJob) -> dict[str, Any]:
     recipe = get_task(job.task).recipe(job.preset)
     record = {"label": job.label, "policy_sha256": job.sha256,
               "budget_transitions": recipe.transitions_per_policy,
-              "sigma": recipe.exploration_sigma, "n_envs": recipe.collect_envs,
-              "first_episode_seed": first_episode_seed(job.label, recipe.collect_seed,
-                                                       recipe.seed_stride)}
+              "sigma": recipe.exploration_sigma, "n_envs": recipe.collect_envs}
+    if job.seeds:
+        record["episode_seeds"] = list(job.seeds)
+    else:
+        record["first_episode_seed"] = first_episode_seed(job.label, recipe.collect_seed,
+                                                          recipe.seed_stride)
     if recipe.episodes_per_policy:
         record["budget_episodes"] = recipe.episodes_per_policy
     return record
@@ -93,12 +98,16 @@ def collect_behaviour(job: CollectJob) -> dict[str, Any]:
     torch.set_num_threads(1)
     check_policy_file(job.weights, job.sha256)
     recipe = get_task(job.task).recipe(job.preset)
+    if job.seeds:
+        episodes = {"seeds": np.array(job.seeds, dtype=np.int64)}
+    else:
+        episodes = {"first_seed": first_episode_seed(job.label, recipe.collect_seed,
+                                                     recipe.seed_stride),
+                    **({"n_episodes": recipe.episodes_per_policy} if recipe.episodes_per_policy
+                       else {"budget_transitions": recipe.transitions_per_policy})}
     rollouts = run_episodes(
-        get_task(job.task), load_policy(job.weights),
-        first_seed=first_episode_seed(job.label, recipe.collect_seed, recipe.seed_stride),
-        sigma=recipe.exploration_sigma, n_envs=recipe.collect_envs,
-        **({"n_episodes": recipe.episodes_per_policy} if recipe.episodes_per_policy
-           else {"budget_transitions": recipe.transitions_per_policy}), progress=job.progress,
+        get_task(job.task), load_policy(job.weights), **episodes,
+        sigma=recipe.exploration_sigma, n_envs=recipe.collect_envs, progress=job.progress,
         desc=f"{job.task} behaviour {job.label}",
     )
     data = rollouts.data.with_labels(np.full(rollouts.data.n_episodes, job.label))

@@ -28,7 +28,7 @@ from mbbench.generate.envs import register_task_envs
 from mbbench.generate.selection import tier_check
 from mbbench.generate.variants import build_variant, imbalanced_shares
 from mbbench.provenance import GENERATOR_PACKAGES, git_commit, machine, package_versions
-from mbbench.tasks import MIX_SEED, TIER_TARGETS, VARIANTS, dataset_name, get_task
+from mbbench.tasks import MIX_SEED, TIER_TARGETS, VARIANTS, Recipe, dataset_name, get_task
 
 
 def mix_task(task_name: str, preset: str, selection: dict, collected: list[dict],
@@ -46,9 +46,10 @@ def mix_task(task_name: str, preset: str, selection: dict, collected: list[dict]
     register_task_envs(task)  # the env spec goes into the Minari metadata
     parts = [read_d4rl_file(p) for p in npz_paths]
     recipe = get_task(task_name).recipe(preset)
-    seeds = np.concatenate([first_episode_seed(c["label"], recipe.collect_seed,
-                                               recipe.seed_stride)
-                            + np.arange(c["n_episodes"]) for c in collected])
+    seeds = np.concatenate([np.asarray(c["episode_seeds"]) if "episode_seeds" in c else
+                            first_episode_seed(c["label"], recipe.collect_seed,
+                                               recipe.seed_stride) + np.arange(c["n_episodes"])
+                            for c in collected])
     joined = Trajectories.concatenate(parts, metadata=_metadata(task_name, preset, selection))
     held = collected_tiers(joined, selection)
     joined = joined.with_metadata(collected_tiers=held)
@@ -138,10 +139,7 @@ def _metadata(task_name: str, preset: str, selection: dict) -> dict[str, Any]:
         "policies": selection["policies"],
         "selection": {k: v for k, v in selection.items() if k != "policies"},
         "recipe": asdict(recipe),
-        "collection": {"first_episode_seed_per_label": [
-                           first_episode_seed(p["label"], recipe.collect_seed,
-                                              recipe.seed_stride)
-                           for p in selection["policies"]],
+        "collection": {**_seed_source(recipe, selection),
                        "sigma": recipe.exploration_sigma, "noise": "N(0, sigma) per episode "
                        "from default_rng(episode seed), clipped to the action box"},
         "reference_scores": {"random": task.ref_random, "expert": task.ref_expert,
@@ -150,6 +148,17 @@ def _metadata(task_name: str, preset: str, selection: dict) -> dict[str, Any]:
         "versions": package_versions(GENERATOR_PACKAGES),
         "git_commit": git_commit(),
     }
+
+
+def _seed_source(recipe: Recipe, selection: dict) -> dict[str, Any]:
+    """Where the episode seeds come from (each episode's own: ``episode_seeds``)."""
+    if recipe.matched_starts:
+        n_seeds = len(selection["policies"]) * recipe.episodes_per_policy
+        return {"matched_starts": recipe.matched_starts,
+                "seed_pool": [recipe.collect_seed, recipe.collect_seed + n_seeds]}
+    return {"first_episode_seed_per_label": [
+        first_episode_seed(p["label"], recipe.collect_seed, recipe.seed_stride)
+        for p in selection["policies"]]}
 
 
 def _description(task_name: str, preset: str, variant: str, selection: dict) -> str:

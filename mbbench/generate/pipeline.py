@@ -40,6 +40,7 @@ from mbbench.generate.selection import (
     select_policies,
     tier_floor,
 )
+from mbbench.generate.start_plan import matched_start_seeds
 from mbbench.generate.train import TrainJob, read_progress, train_seed
 from mbbench.generate.zoo import export_to_zoo, selection_from_zoo
 from mbbench.parallel import completed, run_parallel
@@ -280,10 +281,29 @@ def _read_selection(gen: Generation, task: str) -> dict:
 
 
 def _collect_jobs(gen: Generation, task: str, selection: dict) -> list[CollectJob]:
+    plan = _start_plan(gen, task, len(selection["policies"]))
     return [CollectJob(task, gen.preset, p["label"], p["weights"], p["sha256"],
                        str(gen.folder(task) / "collect" / f"behaviour-{p['label']}.npz"),
-                       progress=gen.progress and gen.workers == 1)
+                       progress=gen.progress and gen.workers == 1,
+                       seeds=() if plan is None else tuple(plan[p["label"]]))
             for p in selection["policies"]]
+
+
+def _start_plan(gen: Generation, task: str, n_behaviours: int) -> list[list[int]] | None:
+    """The recipe's matched start plan (None: seeds from the stride), made once per task
+    folder (a reset per seed) and read back by the later stages."""
+    recipe = get_task(task).recipe(gen.preset)
+    if not recipe.matched_starts:
+        return None
+    inputs = {"covariate": recipe.matched_starts, "first_seed": recipe.collect_seed,
+              "behaviours": n_behaviours, "episodes": recipe.episodes_per_policy}
+    path = gen.folder(task) / "start-plan.json"
+    if path.is_file() and read_json(path).get("inputs") == inputs:
+        return read_json(path)["seeds"]
+    seeds = matched_start_seeds(get_task(task), recipe.matched_starts, recipe.collect_seed,
+                                n_behaviours, recipe.episodes_per_policy).tolist()
+    write_json_atomic(path, {"inputs": inputs, "seeds": seeds})
+    return seeds
 
 
 def _collect(gen: Generation) -> None:

@@ -1,10 +1,11 @@
 """Rolling a policy out in lockstep vector environments, one seed per episode.
 
 Every episode is fully determined by its seed: the env is reset with it and the exploration
-noise of the whole episode is drawn from ``numpy.random.default_rng(seed)`` when it starts. The
-episodes kept are the first ones *in seed order* (``first_seed``, ``first_seed + 1``, ...) whose
-lengths reach the transition budget (or count), so the result never depends on which env
-finished first. Policy inference is batched over the envs; steps are recorded as whole
+noise of the whole episode is drawn from ``numpy.random.default_rng(seed)`` when it starts.
+Episode k's seed is ``first_seed + k``, or the k-th of an explicit ``seeds`` plan (matched start
+states, :mod:`.start_plan`). The episodes kept are the first ones *in that order* whose lengths
+reach the transition budget (or count), so the result never depends on which env finished
+first. Policy inference is batched over the envs; steps are recorded as whole
 ``[n_envs, ...]`` rows and episodes are gathered from them with one fancy index at the end.
 """
 
@@ -55,7 +56,8 @@ class _Recorder:
         self.steps: dict[str, list[np.ndarray]] = {k: [] for k in (
             "observations", "actions", "rewards", "next_observations", "terminations",
             "truncations")}
-        self.finished: dict[int, tuple[int, int, int]] = {}  # seed -> (env, first step, length)
+        #: episode index -> (env, first step, length)
+        self.finished: dict[int, tuple[int, int, int]] = {}
         self.success: list[np.ndarray] = []  # one bool row per step, where the env reports it
 
     def record(self, **rows: np.ndarray) -> None:
@@ -69,9 +71,11 @@ class _Recorder:
             self.success.append(np.asarray(info["success"], dtype=bool)
                                 & np.asarray(info.get("_success", True), dtype=bool))
 
-    def gather(self, seeds: np.ndarray) -> Rollouts:
+    def gather(self, episodes: int, seeds: np.ndarray) -> Rollouts:
+        """The first ``episodes`` episodes, whose seeds are ``seeds``."""
         env, first, length = (np.array(v, dtype=np.int64)
-                              for v in zip(*(self.finished[int(s)] for s in seeds), strict=True))
+                              for v in zip(*(self.finished[k] for k in range(episodes)),
+                                           strict=True))
         starts = np.concatenate([[0], np.cumsum(length)])
         step_index = (np.arange(starts[-1]) - np.repeat(starts[:-1], length)
                       + np.repeat(first, length))
@@ -89,7 +93,8 @@ def run_episodes(
     task: Task,
     policy: Policy,
     *,
-    first_seed: int,
+    first_seed: int | None = None,
+    seeds: np.ndarray | None = None,
     sigma: float,
     n_envs: int,
     budget_transitions: int | None = None,
@@ -100,8 +105,18 @@ def run_episodes(
     """Roll ``policy`` out with N(0, sigma) action noise until the kept episodes reach the budget.
 
     Give exactly one of ``budget_transitions`` (keep whole episodes until their total length
-    reaches it) or ``n_episodes``. Actions are ``clip(policy(obs) + noise, low, high)``.
+    reaches it) or ``n_episodes``. Episode k's seed is ``first_seed + k``, or ``seeds[k]`` where
+    a plan is given (then ``n_episodes`` is its length). Actions are ``clip(policy(obs) +
+    noise, low, high)``.
     """
+    if (first_seed is None) == (seeds is None):
+        raise MbbenchError("give exactly one of first_seed and seeds")
+    if seeds is not None:
+        seeds = np.asarray(seeds, dtype=np.int64)
+        if budget_transitions is not None or n_episodes not in (None, seeds.size):
+            raise MbbenchError(f"a plan of {seeds.size} episode seeds sets the episode count; "
+                               "give no budget_transitions or n_episodes beside it")
+        n_episodes = seeds.size
     if (budget_transitions is None) == (n_episodes is None):
         raise MbbenchError("give exactly one of budget_transitions and n_episodes")
     target = budget_transitions if budget_transitions is not None else n_episodes
@@ -109,27 +124,38 @@ def run_episodes(
         raise MbbenchError(f"rollout budget must be >= 1, got {target}")
     envs = make_vector_env(task, n_envs)
     try:
-        return _run(envs, policy, first_seed, sigma, budget_transitions, n_episodes,
+        seed_of = _seed_plan(first_seed, seeds)
+        return _run(envs, policy, seed_of, sigma, budget_transitions, n_episodes,
                     tqdm(total=target, desc=desc, disable=not progress, leave=False))
     finally:
         envs.close()
 
 
-def _run(envs, policy: Policy, first_seed: int, sigma: float, budget: int | None,
-         n_episodes: int | None, bar) -> Rollouts:
+def _seed_plan(first_seed: int | None, seeds: np.ndarray | None
+               ) -> Callable[[np.ndarray], np.ndarray]:
+    """Episode index -> seed. An env may start episodes past a plan's end while the kept
+    prefix completes; those are never kept, so they replay the plan's seeds."""
+    if seeds is None:
+        return lambda index: first_seed + index
+    return lambda index: seeds[index % seeds.size]
+
+
+def _run(envs, policy: Policy, seed_of: Callable[[np.ndarray], np.ndarray], sigma: float,
+         budget: int | None, n_episodes: int | None, bar) -> Rollouts:
     n_envs = envs.num_envs
     space = envs.single_action_space
     low, high = np.asarray(space.low, np.float64), np.asarray(space.high, np.float64)
     horizon = envs.envs[0].spec.max_episode_steps or 100_000
     act_dim = low.shape[0]
-    seeds = first_seed + np.arange(n_envs, dtype=np.int64)
-    next_seed = first_seed + n_envs
+    episode = np.arange(n_envs, dtype=np.int64)  # the episode index each env runs
+    seeds = seed_of(episode)
+    next_episode = n_envs
     noise = np.stack([_episode_noise(s, horizon, act_dim, sigma) for s in seeds])
     t = np.zeros(n_envs, dtype=np.int64)
     started_at = np.zeros(n_envs, dtype=np.int64)
     obs, _ = envs.reset(seed=[int(s) for s in seeds])
     recorder = _Recorder()
-    kept, kept_total = first_seed, 0  # the finished prefix in seed order: [first_seed, kept)
+    kept, kept_total = 0, 0  # the finished prefix in episode order: [0, kept)
     target = budget if budget is not None else n_episodes
     step = 0
     while True:
@@ -145,7 +171,7 @@ def _run(envs, policy: Policy, first_seed: int, sigma: float, budget: int | None
         step += 1
         done = np.flatnonzero(terminated | truncated)
         for i in done:
-            recorder.finished[int(seeds[i])] = (int(i), int(started_at[i]), int(t[i]))
+            recorder.finished[int(episode[i])] = (int(i), int(started_at[i]), int(t[i]))
         while kept in recorder.finished:
             counted = recorder.finished[kept][2] if budget is not None else 1
             kept_total += counted
@@ -153,10 +179,11 @@ def _run(envs, policy: Policy, first_seed: int, sigma: float, budget: int | None
             kept += 1
             if kept_total >= target:
                 bar.close()
-                return recorder.gather(np.arange(first_seed, kept, dtype=np.int64))
+                return recorder.gather(kept, seed_of(np.arange(kept, dtype=np.int64)))
         if done.size:
-            seeds[done] = next_seed + np.arange(done.size)
-            next_seed += done.size
+            episode[done] = next_episode + np.arange(done.size)
+            seeds[done] = seed_of(episode[done])
+            next_episode += done.size
             noise[done] = np.stack([_episode_noise(s, horizon, act_dim, sigma)
                                     for s in seeds[done]])
             t[done] = 0

@@ -40,7 +40,7 @@ import numpy as np
 
 from mbbench.atomic import read_json, write_json_atomic
 from mbbench.errors import MbbenchError
-from mbbench.generate.trifinger_env import ObservationLayout
+from mbbench.generate.trifinger_env import ObservationLayout, goal_position
 
 FORMAT = "mbbench-controller-v1"
 CUBE_HALF_WIDTH = 0.0325
@@ -185,10 +185,7 @@ class CubeController:
         self._rng = np.random.default_rng(params.noise_seed)
 
     def _goal(self, obs: np.ndarray) -> np.ndarray:
-        if self.lift_task:  # Lift's goal is 8 keypoints of the goal pose: their centre
-            return self.layout.take(obs, "desired_goal/object_keypoints").reshape(-1, 8, 3
-                                                                                  ).mean(axis=1)
-        return self.layout.take(obs, "desired_goal/object_position")
+        return goal_position(obs, self.layout, self.lift_task)
 
     def contact_directions(self, cube: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """[n, 3 fingers, 2]: unit xy directions from the cube's centre to each contact (a

@@ -72,6 +72,27 @@ class ObservationLayout:
         return observations[..., self.slices[key]]
 
 
+def goal_position(observations: np.ndarray, layout: ObservationLayout, lift_task: bool
+                  ) -> np.ndarray:
+    """[n, 3] the goal's position: Push's, or the centre of the 8 keypoints of Lift's goal
+    pose."""
+    if lift_task:
+        return layout.take(observations, "desired_goal/object_keypoints").reshape(-1, 8, 3
+                                                                                  ).mean(axis=1)
+    return layout.take(observations, "desired_goal/object_position")
+
+
+def cube_goal_distance(env: gym.Env, observation: np.ndarray) -> float:
+    """How far on the table the cube starts from the goal (the start covariate of the matched
+    start plan, :mod:`mbbench.generate.start_plan`): the distance a behaviour must carry it,
+    which sets most of an episode's return (docs/generation.md)."""
+    layout = env.unwrapped.layout
+    lift_task = "desired_goal/object_keypoints" in layout.slices
+    rows = np.asarray(observation, dtype=np.float64)[None]
+    cube = layout.take(rows, "camera_observation/object_position")
+    return float(np.linalg.norm((cube - goal_position(rows, layout, lift_task))[0, :2]))
+
+
 def observation_layout(space: gym.spaces.Dict) -> ObservationLayout:
     """The flat layout of a (nested) Dict space, in the order ``gym.spaces.flatten`` uses."""
     slices: dict[str, slice] = {}
