@@ -310,12 +310,24 @@ def _floor_carry(behaviour: Behaviour) -> Behaviour:
     return Behaviour(behaviour.name, behaviour.tier, (*behaviour.params, ("lift", 0.0)))
 
 
+#: Lift's weak pinch: Push's 0-2 pinch carrying at 0.4 N, not 0.8. On Lift's screen the 0.8 N
+#: pinch returned about what the intermediates did (249 against 256 and 257, the same 8
+#: episodes; at 0.4 N: 193), since a slow carry still arrives within Lift's 1,500 steps.
+LIFT_WEAK_PINCH = Behaviour("pinch-02-up-slow", "weak",
+                            (("fingers", "02"), *PUSH_PINCH, ("carry", 0.4), *FOLDED_UP))
+
+
+def _lift_six(push_six: tuple[Behaviour, ...]) -> tuple[Behaviour, ...]:
+    """Push's six on Lift, its weak pinch replaced by :data:`LIFT_WEAK_PINCH`."""
+    return tuple(LIFT_WEAK_PINCH if b.name == "pinch-02-up" else b for b in push_six)
+
+
 #: Lift behaviours: Push's, each carrying the cube under the goal instead of up to it. Their
 #: returns come from how near the goal pose the cube ends, so the tiers measure how far under
 #: the goal each one brings it; none succeeds. Screened with perf/trifinger_screen.py --task
 #: trifinger-lift before they are collected.
 LIFT_RECIPES = scripted_recipes(
-    six=tuple(_floor_carry(b) for b in PUSH_RECIPES["standard"].behaviours),
+    six=tuple(_floor_carry(b) for b in _lift_six(PUSH_RECIPES["standard"].behaviours)),
     pair=tuple(_floor_carry(b) for b in PUSH_RECIPES["pair"].behaviours),
     six_episodes=30, pair_transitions=45_000, select_episodes=12)
 
