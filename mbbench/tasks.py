@@ -310,16 +310,21 @@ def _floor_carry(behaviour: Behaviour) -> Behaviour:
     return Behaviour(behaviour.name, behaviour.tier, (*behaviour.params, ("lift", 0.0)))
 
 
-#: Lift's weak pinch: Push's 0-2 pinch carrying at 0.4 N, not 0.8. On Lift's screen the 0.8 N
-#: pinch returned about what the intermediates did (249 against 256 and 257, the same 8
-#: episodes; at 0.4 N: 193), since a slow carry still arrives within Lift's 1,500 steps.
-LIFT_WEAK_PINCH = Behaviour("pinch-02-up-slow", "weak",
-                            (("fingers", "02"), *PUSH_PINCH, ("carry", 0.4), *FOLDED_UP))
+#: Lift's weak behaviours carry slower than Push's, since a slow carry still arrives within
+#: Lift's 1,500 steps: the 0-2 pinch at 0.4 N, not 0.8 (on Lift's screen the 0.8 N pinch
+#: returned 249, beside the intermediates' 256 and 257 on the same 8 episodes; at 0.4 N 193),
+#: and the surround at 0.25 N, not 0.4 (collected at 0.4 N it returned 244.1 against the
+#: intermediates' 246.2 and 271.6, ordered but not apart; on the screen 212, at 0.25 N 184).
+LIFT_WEAK = {
+    "pinch-02-up": Behaviour("pinch-02-up-slow", "weak",
+                             (("fingers", "02"), *PUSH_PINCH, ("carry", 0.4), *FOLDED_UP)),
+    "surround-lazy": Behaviour("surround-crawl", "weak", (("carry", 0.25),)),
+}
 
 
 def _lift_six(push_six: tuple[Behaviour, ...]) -> tuple[Behaviour, ...]:
-    """Push's six on Lift, its weak pinch replaced by :data:`LIFT_WEAK_PINCH`."""
-    return tuple(LIFT_WEAK_PINCH if b.name == "pinch-02-up" else b for b in push_six)
+    """Push's six on Lift, its weak behaviours replaced by :data:`LIFT_WEAK`'s."""
+    return tuple(LIFT_WEAK.get(b.name, b) for b in push_six)
 
 
 #: Lift behaviours: Push's, each carrying the cube under the goal instead of up to it. Their
