@@ -142,13 +142,14 @@ def test_a_trifinger_task_without_the_extra_says_how_to_install_it(monkeypatch):
         make_env(get_task("trifinger-push")).reset(seed=0)
 
 
-@pytest.mark.parametrize(("task", "preset", "select_episodes"), [
-    ("trifinger-push", "standard", 24), ("trifinger-push", "pair", 24),
-    ("trifinger-lift", "pair", 12)])
-def test_the_committed_zoo_holds_each_trifinger_layout(task, preset, select_episodes):
+@pytest.mark.parametrize(("task", "preset", "select_episodes", "apart_on_select"), [
+    ("trifinger-push", "standard", 24, True), ("trifinger-push", "pair", 24, True),
+    ("trifinger-lift", "standard", 12, True), ("trifinger-lift", "pair", 12, False)])
+def test_the_committed_zoo_holds_each_trifinger_layout(task, preset, select_episodes,
+                                                       apart_on_select):
     """`--from-zoo` on the published controllers: every file matches its sha256, the labels
     follow the recipes, each selection records how its tiers were measured, and the tiers
-    hold in every published dataset's collected data (Lift's pair is not apart on its 12
+    hold in every current dataset's collected data (Lift's pair is not apart on its 12
     select episodes, only in the 31 collected each: zoo/README.md)."""
     import json
     from pathlib import Path
@@ -159,10 +160,11 @@ def test_the_committed_zoo_holds_each_trifinger_layout(task, preset, select_epis
     assert [p["controller"] for p in selection["policies"]] == [b.name for b in recipe.collected]
     assert [p["tier"] for p in selection["policies"]] == [b.tier for b in recipe.collected]
     assert selection["reevaluated"]["episodes"] == select_episodes
-    assert selection["tiers_apart"] == (task == "trifinger-push")
+    assert selection["tiers_apart"] == apart_on_select
     published = json.loads((zoo / "datasets.json").read_text())["datasets"]
-    built = [v for k, v in published.items() if k.startswith(f"mbbench/{task}/{preset}-")]
-    assert built and all(v["collected_tiers"]["ordered"] for v in built)
+    current = [v for k, v in published.items()
+               if k.startswith(f"mbbench/{task}/{preset}-") and "superseded_by" not in v]
+    assert len(current) == 3 and all(v["collected_tiers"]["apart"] for v in current)
 
 
 def test_the_select_stage_measures_each_behaviour_once_and_resumes_from_its_cache(
