@@ -78,7 +78,7 @@ def rollouts(task_name: str, params: dict, episodes: int, first_seed: int, sigma
     layout = env.unwrapped.layout
     env.close()
     policy = CubeController(ControllerParams(**params), layout,
-                            "desired_goal/object_keypoints" in layout.slices)
+                            layout.lift_task)
     run = run_episodes(task, policy, first_seed=first_seed, sigma=sigma, n_envs=1,
                        n_episodes=episodes, progress=True, desc=str(params)[:40])
     cache.mkdir(parents=True, exist_ok=True)

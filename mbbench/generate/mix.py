@@ -26,6 +26,7 @@ from mbbench.generate import manifest
 from mbbench.generate.collect import first_episode_seed
 from mbbench.generate.envs import register_task_envs
 from mbbench.generate.selection import tier_check
+from mbbench.generate.start_plan import seed_pool
 from mbbench.generate.variants import build_variant, imbalanced_shares
 from mbbench.provenance import GENERATOR_PACKAGES, git_commit, machine, package_versions
 from mbbench.tasks import MIX_SEED, TIER_TARGETS, VARIANTS, Recipe, dataset_name, get_task
@@ -153,9 +154,10 @@ def _metadata(task_name: str, preset: str, selection: dict) -> dict[str, Any]:
 def _seed_source(recipe: Recipe, selection: dict) -> dict[str, Any]:
     """Where the episode seeds come from (each episode's own: ``episode_seeds``)."""
     if recipe.matched_starts:
-        n_seeds = len(selection["policies"]) * recipe.episodes_per_policy
+        pool = seed_pool(recipe.collect_seed, len(selection["policies"]),
+                         recipe.episodes_per_policy)
         return {"matched_starts": recipe.matched_starts,
-                "seed_pool": [recipe.collect_seed, recipe.collect_seed + n_seeds]}
+                "seed_pool": [int(pool[0]), int(pool[-1]) + 1]}
     return {"first_episode_seed_per_label": [
         first_episode_seed(p["label"], recipe.collect_seed, recipe.seed_stride)
         for p in selection["policies"]]}

@@ -298,8 +298,9 @@ def _start_plan(gen: Generation, task: str, n_behaviours: int) -> list[list[int]
     inputs = {"covariate": recipe.matched_starts, "first_seed": recipe.collect_seed,
               "behaviours": n_behaviours, "episodes": recipe.episodes_per_policy}
     path = gen.folder(task) / "start-plan.json"
-    if path.is_file() and read_json(path).get("inputs") == inputs:
-        return read_json(path)["seeds"]
+    cached = read_json(path) if path.is_file() else {}
+    if cached.get("inputs") == inputs:
+        return cached["seeds"]
     seeds = matched_start_seeds(get_task(task), recipe.matched_starts, recipe.collect_seed,
                                 n_behaviours, recipe.episodes_per_policy).tolist()
     write_json_atomic(path, {"inputs": inputs, "seeds": seeds})

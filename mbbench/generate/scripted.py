@@ -49,11 +49,11 @@ def write_controllers(task_name: str, preset: str, folder: str | Path) -> list[P
         layout = env.unwrapped.layout
     finally:
         env.close()
-    lift_task = "desired_goal/object_keypoints" in layout.slices
     paths = []
     for behaviour in recipe.behaviours:
         path = controller_path(folder, behaviour)
-        write_controller(ControllerParams(**dict(behaviour.params)), path, layout, lift_task)
+        write_controller(ControllerParams(**dict(behaviour.params)), path, layout,
+                         layout.lift_task)
         paths.append(path)
     return paths
 

@@ -58,15 +58,19 @@ def deal_blocks(seeds: np.ndarray, values: np.ndarray, n_behaviours: int,
     return rng.permuted(blocks, axis=1).T
 
 
+def seed_pool(first_seed: int, n_behaviours: int, n_episodes: int) -> np.ndarray:
+    """The seeds a plan deals: ``first_seed + [0, n_behaviours * n_episodes)``."""
+    return first_seed + np.arange(n_behaviours * n_episodes, dtype=np.int64)
+
+
 def matched_start_seeds(task: Task, covariate_name: str, first_seed: int, n_behaviours: int,
                         n_episodes: int) -> np.ndarray:
     """[n_behaviours, n_episodes] every behaviour's episode seeds under the block design,
-    from the pool ``first_seed + [0, n_behaviours * n_episodes)``; the same arguments give the
-    same plan."""
+    from :func:`seed_pool`; the same arguments give the same plan."""
     if n_behaviours < 1 or n_episodes < 1:
         raise MbbenchError(f"a start plan needs behaviours and episodes, got {n_behaviours} "
                            f"and {n_episodes}")
-    seeds = first_seed + np.arange(n_behaviours * n_episodes, dtype=np.int64)
+    seeds = seed_pool(first_seed, n_behaviours, n_episodes)
     values = start_values(task, seeds, start_covariate(covariate_name))
     rng = np.random.default_rng([first_seed, n_behaviours, n_episodes])
     return deal_blocks(seeds, values, n_behaviours, rng)

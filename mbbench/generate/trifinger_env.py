@@ -71,6 +71,11 @@ class ObservationLayout:
             raise MbbenchError(f"no observation key {key!r}; known: {', '.join(self.slices)}")
         return observations[..., self.slices[key]]
 
+    @property
+    def lift_task(self) -> bool:
+        """Whether the goal is Lift's pose (8 keypoints) rather than Push's position."""
+        return "desired_goal/object_keypoints" in self.slices
+
 
 def goal_position(observations: np.ndarray, layout: ObservationLayout, lift_task: bool
                   ) -> np.ndarray:
@@ -87,10 +92,9 @@ def cube_goal_distance(env: gym.Env, observation: np.ndarray) -> float:
     start plan, :mod:`mbbench.generate.start_plan`): the distance a behaviour must carry it,
     which sets most of an episode's return (docs/generation.md)."""
     layout = env.unwrapped.layout
-    lift_task = "desired_goal/object_keypoints" in layout.slices
     rows = np.asarray(observation, dtype=np.float64)[None]
     cube = layout.take(rows, "camera_observation/object_position")
-    return float(np.linalg.norm((cube - goal_position(rows, layout, lift_task))[0, :2]))
+    return float(np.linalg.norm((cube - goal_position(rows, layout, layout.lift_task))[0, :2]))
 
 
 def observation_layout(space: gym.spaces.Dict) -> ObservationLayout:
