@@ -6,12 +6,17 @@ For each dataset (seed 0): behaviour-aware is timed, then the refinement alone o
 (behaviour-aware-refined's extraction is behaviour-aware's, with the same seed, so the whole
 method's time is the sum, without running the extraction twice), then pg-kmeans-refined.
 ``--setting NAME=JSON`` (repeatable) times the refinement and pg-kmeans-refined under other
-parameters on the same extraction, as ratios to the same behaviour-aware run, with K and ARI.
+parameters on the same extraction, as ratios to the same behaviour-aware run, with K and ARI;
+``--fast-under NAME`` times pg-kmeans-refined under that setting only, and ``--skip-fast`` not
+at all (a setting that it does not read, such as the mixture's second cut, which it has off,
+need not pay for it again).
 One JSON line per dataset goes to ``--out`` as it finishes; the table is printed at the end.
 
 Run: python perf/bench_refined_speed.py --standard --out runs/refined-speed.jsonl
      python perf/bench_refined_speed.py mbbench/ant/standard-mixed-v4 \
          --setting now='{}' --setting b128='{"refine_batch_size": 128}' --out runs/speed.jsonl
+     python perf/bench_refined_speed.py --standard --setting rev4='{"second_cut_pg_rounds": null}' \
+         --setting rev5='{}' --skip-fast --out runs/speed.jsonl
 """
 
 from __future__ import annotations
@@ -46,8 +51,9 @@ def standard_datasets() -> list[str]:
     return [dataset_id for _, dataset_id in sorted(newest.values(), key=lambda v: v[1])]
 
 
-def bench(dataset_id: str, settings: dict[str, dict]) -> dict:
-    """One dataset's row: behaviour-aware's time, and each setting's times, ratios, K, ARI."""
+def bench(dataset_id: str, settings: dict[str, dict], fast_under: set[str]) -> dict:
+    """One dataset's row: behaviour-aware's time, and each setting's times, ratios, K, ARI
+    (pg-kmeans-refined's under the settings of ``fast_under`` only)."""
     data = catalog.load_dataset(dataset_id)
     extraction = measure("behaviour-aware", data, seed=0)
     base_s = extraction.row.time_s
@@ -58,13 +64,15 @@ def bench(dataset_id: str, settings: dict[str, dict]) -> dict:
         labels = make_method("behaviour-aware-refined", params).continue_from_extraction(
             data, extraction.labels, seed=0)
         added = time.perf_counter() - start
-        fast = measure("pg-kmeans-refined", data, seed=0, params=params).row  # as timed as base
         row[name] = {
             "refined_ratio": round((base_s + added) / base_s, 3), "refinement_s": round(added, 1),
             "refined_k": int(np.unique(labels).size),
-            "refined_ari": round(adjusted_rand_index(data.labels, labels), 4),
-            "fast_ratio": round(fast.time_s / base_s, 3), "fast_s": round(fast.time_s, 1),
-            "fast_k": fast.k_estimated, "fast_ari": round(fast.ari_episode, 4)}
+            "refined_ari": round(adjusted_rand_index(data.labels, labels), 4)}
+        if name in fast_under:
+            fast = measure("pg-kmeans-refined", data, seed=0, params=params).row  # as base
+            row[name].update({
+                "fast_ratio": round(fast.time_s / base_s, 3), "fast_s": round(fast.time_s, 1),
+                "fast_k": fast.k_estimated, "fast_ari": round(fast.ari_episode, 4)})
     return row
 
 
@@ -75,15 +83,23 @@ def table(rows: list[dict], settings: list[str]) -> str:
     for row in rows:
         for name in settings:
             s = row[name]
+            fast = (f"{s['fast_ratio']:.2f} | {s['fast_k']}, {s['fast_ari']:.3f}"
+                    if "fast_ratio" in s else "— | —")
             lines.append(f"| {row['dataset']} | {name} | {row['behaviour_aware_s']} s | "
                          f"{s['refined_ratio']:.2f} | {s['refined_k']}, {s['refined_ari']:.3f} | "
-                         f"{s['fast_ratio']:.2f} | {s['fast_k']}, {s['fast_ari']:.3f} |")
+                         f"{fast} |")
     for name in settings:
         worst = max(rows, key=lambda r: r[name]["refined_ratio"])
-        fast_worst = max(rows, key=lambda r: r[name]["fast_ratio"])
-        lines.append(f"\n{name}: refined at most {worst[name]['refined_ratio']:.2f}x "
-                     f"({worst['dataset']}), pg-kmeans-refined at most "
-                     f"{fast_worst[name]['fast_ratio']:.2f}x ({fast_worst['dataset']})")
+        met = sum(r[name]["refined_ratio"] <= 1.5 for r in rows)
+        line = (f"\n{name}: refined at most {worst[name]['refined_ratio']:.2f}x "
+                f"({worst['dataset']}), at most 1.5x on {met} of {len(rows)}")
+        timed = [r for r in rows if "fast_ratio" in r[name]]
+        if timed:
+            fast_worst = max(timed, key=lambda r: r[name]["fast_ratio"])
+            fast_met = sum(r[name]["fast_ratio"] <= 0.5 for r in timed)
+            line += (f"; pg-kmeans-refined at most {fast_worst[name]['fast_ratio']:.2f}x "
+                     f"({fast_worst['dataset']}), at most 0.5x on {fast_met} of {len(timed)}")
+        lines.append(line)
     return "\n".join(lines)
 
 
@@ -95,18 +111,26 @@ def main() -> None:
     parser.add_argument("--setting", action="append",
                         help="NAME=JSON parameters of both refined methods (repeatable; "
                              "default: one setting, the defaults)")
+    parser.add_argument("--fast-under", action="append", metavar="NAME",
+                        help="time pg-kmeans-refined under these settings only (repeatable; "
+                             "default: every setting)")
+    parser.add_argument("--skip-fast", action="store_true",
+                        help="do not time pg-kmeans-refined")
     parser.add_argument("--out", required=True, type=Path)
     args = parser.parse_args()
     ids = (standard_datasets() if args.standard else []) + (
         catalog.resolve_many(args.datasets) if args.datasets else [])
     settings = {name: json.loads(params) for name, params in
                 (item.split("=", 1) for item in (args.setting or ["defaults={}"]))}
+    fast_under = set() if args.skip_fast else set(args.fast_under or settings)
+    if not fast_under <= set(settings):
+        parser.error(f"--fast-under names no setting: {sorted(fast_under - set(settings))}")
     done = [json.loads(line) for line in args.out.read_text().splitlines()] \
         if args.out.exists() else []
     finished = {row["dataset"] for row in done}  # a cut-off run resumes where it stopped
     for dataset_id in ids:
         if dataset_id not in finished:
-            done.append(bench(dataset_id, settings))
+            done.append(bench(dataset_id, settings, fast_under))
             print(json.dumps(done[-1]), flush=True)
             write_text_atomic(args.out, "".join(json.dumps(row) + "\n" for row in done))
     print(table([row for row in done if row["dataset"] in ids], list(settings)))
