@@ -15,8 +15,8 @@ One JSON line per dataset goes to ``--out`` as it finishes; the table is printed
 Run: python perf/bench_refined_speed.py --standard --out runs/refined-speed.jsonl
      python perf/bench_refined_speed.py mbbench/ant/standard-mixed-v4 \
          --setting now='{}' --setting b128='{"refine_batch_size": 128}' --out runs/speed.jsonl
-     python perf/bench_refined_speed.py --standard --setting rev4='{"second_cut_pg_rounds": null}' \
-         --setting rev5='{}' --skip-fast --out runs/speed.jsonl
+     python perf/bench_refined_speed.py --standard --setting first='{"mixture_second_cut": false}' \
+         --setting second='{}' --skip-fast --out runs/speed.jsonl
 """
 
 from __future__ import annotations

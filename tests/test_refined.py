@@ -397,36 +397,15 @@ def test_shared_trunk_members_differ_only_in_their_heads():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("second_cut", "second_cut_pg_rounds"),
-                         [(True, 0), (True, None), (False, None)])
-def test_a_refused_first_cut_gets_the_mixtures_cut(easy_toy, monkeypatch, second_cut,
-                                                    second_cut_pg_rounds):
+@pytest.mark.parametrize("second_cut", [True, False])
+def test_a_refused_first_cut_gets_the_mixtures_cut(easy_toy, monkeypatch, second_cut):
     """Two behaviours in one cluster, and a first cut that crosses them (halves of random
     trajectories, as the TAAT 2-means crossed TriFinger's two pinches): its halves are one
     behaviour to the held-out test, so it is refused, and only the mixture's cut, the second
-    proposal, splits the two apart, judged as it is or after a Policy-Guided 2-means."""
+    proposal, splits the two apart."""
     monkeypatch.setattr(Refinement, "_two_way_taat",
                         lambda self, members: (np.arange(members.size) % 2).astype(np.int64))
     merged = np.where(easy_toy.labels == 1, 0, easy_toy.labels)
     labels = refine(easy_toy, merged, refine_rounds=1, refine_pg_rounds=2, refine_steps=50,
-                    refine_test_steps=100, mixture_second_cut=second_cut,
-                    second_cut_pg_rounds=second_cut_pg_rounds)
+                    refine_test_steps=100, mixture_second_cut=second_cut)
     assert (adjusted_rand_index(easy_toy.labels, labels) == 1.0) is second_cut
-
-
-def test_a_proposal_of_no_policy_guided_rounds_is_the_cut_itself(easy_toy):
-    """``pg_rounds`` 0: the halves are the cut's, with no reassignment (and no draw from the
-    torch stream: the policies are never made)."""
-    method = make_method("behaviour-aware-refined")
-    generator = torch.Generator().manual_seed(0)
-    refinement = Refinement(easy_toy, method.settings(easy_toy.n_episodes),
-                            np.random.default_rng(0), generator)
-    labels = (easy_toy.labels >= 3).astype(np.int64)  # two clusters of three behaviours
-    cut = (easy_toy.labels % 3 == 0).astype(np.int64)
-    before = generator.get_state()
-    units, parent = refinement.propose_splits(
-        labels, policies=None, kept=np.arange(2), cut=lambda members: cut[members],
-        among=np.arange(2), pg_rounds=0)
-    assert torch.equal(generator.get_state(), before)
-    assert adjusted_rand_index(2 * labels + cut, units) == 1.0
-    assert np.array_equal(parent[units], labels)

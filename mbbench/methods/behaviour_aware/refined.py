@@ -29,11 +29,10 @@ class BehaviourAwareRefined(RefinementConfig, BehaviourAware):
     """
 
     name = "behaviour-aware-refined"
-    revision = 5  # 1: a small cluster also joins the large one far nearer it than any other;
+    revision = 4  # 1: a small cluster also joins the large one far nearer it than any other;
     #               2: two small clusters far nearer each other than any larger one join;
     #               3: an extraction of only unjudgeable small clusters restarts from TAAT;
-    #               4: a refused 2-means split gets a second proposal, the mixture's cut;
-    #               5: the mixture's cut is judged as it is, with no Policy-Guided 2-means
+    #               4: a refused 2-means split gets a second proposal, the mixture's cut
 
     parameter_constraints: ClassVar[dict] = {
         **BehaviourAwareConfig.parameter_constraints,

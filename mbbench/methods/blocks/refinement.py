@@ -108,7 +108,6 @@ class RefineSettings:
     shared_trunk: bool = False
     small_pairs: bool = False
     mixture_second_cut: bool = False
-    second_cut_pg_rounds: int | None = None  # None: ``pg_rounds``
 
 
 @dataclass
@@ -156,17 +155,16 @@ class Refinement:
         return _compact(kept)
 
     def reassign(self, labels: np.ndarray, allowed: np.ndarray | None = None,
-                 start: tuple[ClusterPolicies, np.ndarray] | None = None,
-                 pg_rounds: int | None = None) -> tuple[np.ndarray, ClusterPolicies]:
+                 start: tuple[ClusterPolicies, np.ndarray] | None = None
+                 ) -> tuple[np.ndarray, ClusterPolicies]:
         """Policy-Guided K-means from ``labels`` (-1: unassigned, placed by the first fit):
-        the labels at its fixed point, or after ``pg_rounds`` rounds (None: the settings'),
-        and the policies. ``allowed`` ([E, K] bool) limits where each trajectory may go;
-        ``start`` = (policies, member of each) warm-starts."""
+        the labels at its fixed point and the policies. ``allowed`` ([E, K] bool) limits
+        where each trajectory may go; ``start`` = (policies, member of each) warm-starts."""
         k = int(labels.max()) + 1 if allowed is None else allowed.shape[1]
         policies = self._policies(k)
         if start is not None:
             policies.start_from(*start)
-        for _ in range(self.settings.pg_rounds if pg_rounds is None else pg_rounds):
+        for _ in range(self.settings.pg_rounds):
             policies.fit(labels, self.settings.steps, self.settings.batch_size, self.generator)
             fit = policies.trajectory_fit(allowed)
             moved = np.argmax(fit, axis=1)
@@ -195,21 +193,18 @@ class Refinement:
         if not (self.settings.mixture_second_cut and refused.size):
             return first
         units, parent = self.propose_splits(labels, policies, kept, self._two_way_mixture,
-                                            among=refused,
-                                            pg_rounds=self.settings.second_cut_pg_rounds)
+                                            among=refused)
         second, _ = self.split(units, parent, cut="mixture")
         # a cluster is cut by at most one of the two: the pair of labels names every part
         return _compact(first * (int(second.max()) + 1) + second)
 
     def propose_splits(self, labels: np.ndarray, policies: ClusterPolicies, kept: np.ndarray,
                        cut: Callable[[np.ndarray], np.ndarray] | None = None,
-                       among: np.ndarray | None = None, pg_rounds: int | None = None
-                       ) -> tuple[np.ndarray, np.ndarray]:
+                       among: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(unit of every trajectory, the cluster each unit came from): clusters big enough
         (or the clusters ``among``, whatever an earlier round said of them) are cut in two by
-        ``cut`` (default: the TAAT 2-means) then a Policy-Guided 2-means inside them of
-        ``pg_rounds`` rounds at most (None: the settings'; 0: the cut is judged as it is),
-        both halves starting from the cluster's policy (``policies[kept[c]]`` for cluster c)."""
+        ``cut`` (default: the TAAT 2-means) then a Policy-Guided 2-means inside them, both
+        halves starting from the cluster's policy (``policies[kept[c]]`` for cluster c)."""
         cut = self._two_way_taat if cut is None else cut
         k = int(labels.max()) + 1
         sizes = np.bincount(labels, minlength=k)
@@ -220,11 +215,9 @@ class Refinement:
                 units[members] += cut(members)
         if np.array_equal(units, 2 * labels):  # nothing to propose: no reassignment to pay
             return labels.copy(), np.arange(k)
-        if pg_rounds != 0:
-            present = np.bincount(units, minlength=2 * k) > 0
-            allowed = (np.arange(2 * k) // 2 == labels[:, None]) & present
-            units, _ = self.reassign(units, allowed, (policies, kept[np.arange(2 * k) // 2]),
-                                     pg_rounds)
+        present = np.bincount(units, minlength=2 * k) > 0
+        allowed = (np.arange(2 * k) // 2 == labels[:, None]) & present
+        units, _ = self.reassign(units, allowed, (policies, kept[np.arange(2 * k) // 2]))
         unit_sizes = np.bincount(units, minlength=2 * k)
         lone = unit_sizes < self.settings.split_min  # a half too small: withdraw the split
         units = np.where(lone[units] | lone[units ^ 1], 2 * labels, units)

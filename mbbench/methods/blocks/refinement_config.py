@@ -109,13 +109,6 @@ class RefinementConfig:
         Humanoid's imbalanced data in features the mixture alone does not weigh, so neither
         cut serves alone (docs/refinement.md, "Revision 4"). False: the
         2-means cut alone.
-    second_cut_pg_rounds : int or None
-        Rounds of the Policy-Guided 2-means inside the mixture's cut, at most. 0: the cut is
-        judged as the mixture draws it. A 2-means inside it moved trajectories until the
-        halves' policies differed most, and on TriFinger's pairs such halves of one behaviour
-        measured over the line (one behaviour in two, docs/refinement.md, "Revision 5"); it
-        was also a third of the second proposal's cost. None takes ``refine_pg_rounds``, as
-        revision 4's rows were made.
     diagnostics : str or None
         Folder for ``refinement.json``: every round's decisions and their evidence.
     """
@@ -141,7 +134,6 @@ class RefinementConfig:
     refine_shared_trunk: bool = True
     small_pairs: bool = True
     mixture_second_cut: bool = True
-    second_cut_pg_rounds: int | None = 0
     diagnostics: str | None = None
 
     parameter_constraints: ClassVar[dict] = {
@@ -166,7 +158,6 @@ class RefinementConfig:
         "refine_shared_trunk": [OfType(bool)],
         "small_pairs": [OfType(bool)],
         "mixture_second_cut": [OfType(bool)],
-        "second_cut_pg_rounds": [Interval(int, 0), NONE],
         "diagnostics": [OfType(str), NONE],
     }
 
@@ -227,5 +218,4 @@ class RefinementConfig:
             merge_divergence_min=self.merge_divergence_min,
             relative_divergence=self.relative_divergence,
             support_weighted=self.support_weighted, shared_trunk=self.refine_shared_trunk,
-            small_pairs=self.small_pairs, mixture_second_cut=self.mixture_second_cut,
-            second_cut_pg_rounds=self.second_cut_pg_rounds)
+            small_pairs=self.small_pairs, mixture_second_cut=self.mixture_second_cut)
