@@ -7,7 +7,9 @@ refinement runs on them under each setting, timed, and one JSON line per (datase
 ``--out`` with K and episode-level ARI of the extraction and of every setting, and each
 setting's time beside the extraction's. ``--extractions-from RESULTS`` takes the extraction from
 a results store's behaviour-aware rows instead (their stored labels; the refined method's
-extraction is the same), so a campaign already run costs no extraction.
+extraction is the same), so a campaign already run costs no extraction. ``--stream-offset N``
+refines with seed + N on the extraction of the seed: the same data, extraction and settings
+under another random stream of the refinement, the noise floor of any before / after table.
 
 Run: python perf/refine_before_after.py ID[,ID2] --seeds 0,1 --out runs/refine.jsonl \
          --setting before='{"support_weighted": false}' --setting after='{}'
@@ -73,6 +75,8 @@ def main() -> None:
     parser.add_argument("--cache", default="runs/refine-extractions", type=Path)
     parser.add_argument("--extractions-from", type=Path, metavar="RESULTS",
                         help="take behaviour-aware's stored labels from this results store")
+    parser.add_argument("--stream-offset", type=int, default=0, metavar="N",
+                        help="refine with seed + N (the extraction stays the seed's)")
     parser.add_argument("--out", required=True, type=Path)
     args = parser.parse_args()
     stored = stored_extractions(args.extractions_from)
@@ -82,12 +86,14 @@ def main() -> None:
         data = catalog.load_dataset(dataset_id)
         for seed in (int(s) for s in args.seeds.split(",")):
             extracted, took = extraction(dataset_id, data, seed, args.cache, stored)
-            row = {"dataset": dataset_id, "seed": seed, "extraction": score(data.labels, extracted),
+            row = {"dataset": dataset_id, "seed": seed, "stream_offset": args.stream_offset,
+                   "extraction": score(data.labels, extracted),
                    "extraction_s": None if took is None else round(took, 1)}
             for name, params in settings.items():
                 method = make_method("behaviour-aware-refined", json.loads(params))
                 start = time.perf_counter()
-                labels = method.continue_from_extraction(data, extracted, seed)
+                labels = method.continue_from_extraction(data, extracted,
+                                                         seed + args.stream_offset)
                 row[name] = {**score(data.labels, labels),
                              "s": round(time.perf_counter() - start, 1)}
             print(json.dumps(row), flush=True)
