@@ -36,6 +36,9 @@ from mbbench.methods import make_method
 from mbbench.metrics import adjusted_rand_index
 from mbbench.tasks import TASKS
 
+#: issue 32's targets, as ratios of behaviour-aware's time
+REFINED_TARGET = 1.5
+FAST_TARGET = 0.5
 _STANDARD = re.compile(r"^mbbench/([^/]+)/standard-(mixed|imbalanced|noisy)-v(\d+)$")
 
 
@@ -90,15 +93,16 @@ def table(rows: list[dict], settings: list[str]) -> str:
                          f"{fast} |")
     for name in settings:
         worst = max(rows, key=lambda r: r[name]["refined_ratio"])
-        met = sum(r[name]["refined_ratio"] <= 1.5 for r in rows)
+        met = sum(r[name]["refined_ratio"] <= REFINED_TARGET for r in rows)
         line = (f"\n{name}: refined at most {worst[name]['refined_ratio']:.2f}x "
-                f"({worst['dataset']}), at most 1.5x on {met} of {len(rows)}")
+                f"({worst['dataset']}), at most {REFINED_TARGET}x on {met} of {len(rows)}")
         timed = [r for r in rows if "fast_ratio" in r[name]]
         if timed:
             fast_worst = max(timed, key=lambda r: r[name]["fast_ratio"])
-            fast_met = sum(r[name]["fast_ratio"] <= 0.5 for r in timed)
+            fast_met = sum(r[name]["fast_ratio"] <= FAST_TARGET for r in timed)
             line += (f"; pg-kmeans-refined at most {fast_worst[name]['fast_ratio']:.2f}x "
-                     f"({fast_worst['dataset']}), at most 0.5x on {fast_met} of {len(timed)}")
+                     f"({fast_worst['dataset']}), at most {FAST_TARGET}x on {fast_met} of "
+                     f"{len(timed)}")
         lines.append(line)
     return "\n".join(lines)
 

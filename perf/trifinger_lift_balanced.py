@@ -75,7 +75,7 @@ class BalancedLift(CubeController):
 
     def __init__(self, layout, settings: BalancedSettings) -> None:
         super().__init__(ControllerParams(kp=settings.kp, kd=settings.kd, grip=0.3, carry=1.5,
-                                          max_force=settings.max_force), layout, lift_task=True)
+                                          max_force=settings.max_force), layout)
         self._to_centre = False
         self.s = settings
         self.last_contacts = np.zeros((1, 3), bool)

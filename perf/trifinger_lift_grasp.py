@@ -60,7 +60,7 @@ class LiftGrasp(CubeController):
     """The board's controller with the grasp above (a diagnostic, not a zoo policy)."""
 
     def __init__(self, params: ControllerParams, layout, grasp: GraspSettings) -> None:
-        super().__init__(params, layout, lift_task=True)
+        super().__init__(params, layout)
         self.grasp = grasp
         self._yaw = np.zeros(1)
         fingers = int(self.active.sum())

@@ -73,7 +73,7 @@ class PinchLift:
     def __init__(self, layout, settings: PinchSettings) -> None:
         self.s = settings
         self.layout = layout
-        self.pusher = _PushTo(ControllerParams(), layout, lift_task=True)
+        self.pusher = _PushTo(ControllerParams(), layout)
         self.model = self.pusher.model
         self.phase, self.since, self.axis, self.pair, self.heights = "place", 0, 0.0, (0, 2), None
         self.saturated = 0

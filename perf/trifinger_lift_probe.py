@@ -30,7 +30,7 @@ def main() -> None:
     register_trifinger_envs()
     env = gym.make("mbbench/TriFingerLift-v0")
     layout = env.unwrapped.layout
-    controller = CubeController(ControllerParams(**json.loads(args.params)), layout, True)
+    controller = CubeController(ControllerParams(**json.loads(args.params)), layout)
     obs, _ = env.reset(seed=args.seed)
     goal_z = float(layout.take(obs, "desired_goal/object_keypoints").reshape(8, 3)[:, 2].mean())
     highest = 0.0

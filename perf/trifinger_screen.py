@@ -77,8 +77,7 @@ def rollouts(task_name: str, params: dict, episodes: int, first_seed: int, sigma
     env = make_env(task)
     layout = env.unwrapped.layout
     env.close()
-    policy = CubeController(ControllerParams(**params), layout,
-                            layout.lift_task)
+    policy = CubeController(ControllerParams(**params), layout)
     run = run_episodes(task, policy, first_seed=first_seed, sigma=sigma, n_envs=1,
                        n_episodes=episodes, progress=True, desc=str(params)[:40])
     cache.mkdir(parents=True, exist_ok=True)

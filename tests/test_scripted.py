@@ -84,7 +84,7 @@ def test_the_pair_layout_checks_expert_against_weak_and_imbalances_five_to_one()
 def test_a_controller_file_is_its_own_hashed_policy_and_loads_without_a_simulator(tmp_path):
     pytest.importorskip("pinocchio", reason="the trifinger extra is not installed")
     path = tmp_path / "push-noisy.json"
-    write_controller(ControllerParams(grasp="push", force_noise=0.3), path, LAYOUT, False)
+    write_controller(ControllerParams(grasp="push", force_noise=0.3), path, LAYOUT)
     stem = path.with_suffix("")
     assert hashed_file(stem) == path and policy_files(stem) == [path]
     sha = file_sha256(path)
@@ -109,7 +109,7 @@ def test_controllers_go_through_the_zoo_per_layout(tmp_path):
         files = {}
         for b in behaviours:
             files[b.name] = work / preset / f"{b.name}.json"
-            write_controller(ControllerParams(**dict(b.params)), files[b.name], LAYOUT, False)
+            write_controller(ControllerParams(**dict(b.params)), files[b.name], LAYOUT)
         selection = scripted_selection(
             "trifinger-push", behaviours,
             _measured({b.name: 100.0 + 50 * i for i, b in enumerate(reversed(behaviours))}),
@@ -175,7 +175,7 @@ def test_the_select_stage_measures_each_behaviour_once_and_resumes_from_its_cach
     behaviours = get_task("trifinger-push").recipe("standard").behaviours
     for b in behaviours:
         write_controller(ControllerParams(**dict(b.params)), controller_path(tmp_path, b),
-                         LAYOUT, False)
+                         LAYOUT)
     returns = {b.name: 100.0 + 60 * (len(behaviours) - i) for i, b in enumerate(behaviours)}
     returns["idle"] = 50.0
     calls = []

@@ -92,7 +92,7 @@ def test_controller_parameters_round_trip_and_bad_ones_are_named(tmp_path):
 
 
 def test_torques_stay_within_the_limits_and_batch_like_single_rows(push):
-    controller = CubeController(ControllerParams(), push.layout, lift_task=False)
+    controller = CubeController(ControllerParams(), push.layout)
     obs, _ = push.reset(seed=1)
     batch = np.stack([obs, obs + np.float32(0.01)])
     torques = controller(batch)
@@ -104,9 +104,8 @@ def test_torques_stay_within_the_limits_and_batch_like_single_rows(push):
 def test_a_turned_layout_is_the_same_layout_rotated_about_the_cube(push, grasp):
     cube = np.array([[0.02, -0.03, 0.0325]])
     goal = np.array([[-0.05, 0.04, 0.0325]])
-    plain = CubeController(ControllerParams(grasp=grasp), push.layout, lift_task=False)
-    turned = CubeController(ControllerParams(grasp=grasp, turn=30.0), push.layout,
-                            lift_task=False)
+    plain = CubeController(ControllerParams(grasp=grasp), push.layout)
+    turned = CubeController(ControllerParams(grasp=grasp, turn=30.0), push.layout)
     angle = np.arctan2(*plain.contact_directions(cube, goal)[..., ::-1].T)
     angle_turned = np.arctan2(*turned.contact_directions(cube, goal)[..., ::-1].T)
     np.testing.assert_allclose(np.angle(np.exp(1j * (angle_turned - angle))), np.deg2rad(30.0))
@@ -119,7 +118,7 @@ def test_a_two_finger_grasp_rests_its_third_finger(push, grasp):
     opposite (a pinch) or 40 degrees apart on the far side from the goal."""
     controller = CubeController(ControllerParams(grasp=grasp, fingers="02", rest_lift=0.04,
                                                  rest_reach=-0.03),
-                                push.layout, lift_task=False)
+                                push.layout)
     obs, _ = push.reset(seed=2)
     target, feedforward = controller.plan(obs[None])
     rest = controller.rest_tips[1]
@@ -141,10 +140,10 @@ def test_a_two_finger_grasp_rests_its_third_finger(push, grasp):
 def test_the_grasp_carries_the_cube_to_the_goal_and_a_slack_one_does_not(push):
     """Seed 3: the default controller grasps the cube and holds it at the goal; with no carry
     force the same grasp never moves it there."""
-    expert = CubeController(ControllerParams(), push.layout, lift_task=False)
+    expert = CubeController(ControllerParams(), push.layout)
     _, success = _rollout(push, 3, 400, expert)
     assert sum(success) > 100 and expert.last_contacts.sum() >= 2
-    slack = CubeController(ControllerParams(carry=0.0), push.layout, lift_task=False)
+    slack = CubeController(ControllerParams(carry=0.0), push.layout)
     _, success = _rollout(push, 3, 400, slack)
     assert sum(success) == 0
 
@@ -165,7 +164,7 @@ def test_a_scripted_behaviour_rolls_out_the_same_bytes_twice(push):
     own force noise (a fresh controller starts its noise from ``noise_seed`` again)."""
     def rollout(noise_seed: int) -> np.ndarray:
         policy = CubeController(ControllerParams(force_noise=0.3, noise_seed=noise_seed),
-                                push.layout, lift_task=False)
+                                push.layout)
         return _rollout(push, 11, 60, policy)[0]
 
     first = rollout(4)
@@ -183,8 +182,7 @@ def test_a_lift_behaviour_carries_the_cube_under_the_goal_and_does_not_lift_it()
     assert dict(expert.params)["lift"] == 0.0
     env = TriFingerCubeEnv(difficulty=4, episode_length=1500)
     try:
-        policy = CubeController(ControllerParams(**dict(expert.params)), env.layout,
-                                lift_task=True)
+        policy = CubeController(ControllerParams(**dict(expert.params)), env.layout)
         observations, _ = _rollout(env, 1, 500, policy)
 
         def centre(key: str) -> np.ndarray:

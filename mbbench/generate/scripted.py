@@ -52,8 +52,7 @@ def write_controllers(task_name: str, preset: str, folder: str | Path) -> list[P
     paths = []
     for behaviour in recipe.behaviours:
         path = controller_path(folder, behaviour)
-        write_controller(ControllerParams(**dict(behaviour.params)), path, layout,
-                         layout.lift_task)
+        write_controller(ControllerParams(**dict(behaviour.params)), path, layout)
         paths.append(path)
     return paths
 

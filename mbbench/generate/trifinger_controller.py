@@ -102,12 +102,12 @@ def write_params(params: ControllerParams, path: str | Path, extra: dict | None 
 
 
 def write_controller(params: ControllerParams, path: str | Path, layout: ObservationLayout,
-                     lift_task: bool, extra: dict | None = None) -> None:
+                     extra: dict | None = None) -> None:
     """A zoo controller: the parameters plus what the policy needs to read an observation (the
     flat layout, and whether the goal is Lift's keypoints), so loading needs no simulator."""
     where = {key: [piece.start, piece.stop] for key, piece in layout.slices.items()}
     write_params(params, path, {"observation_layout": where, "observation_size": layout.size,
-                                "lift_task": lift_task, **(extra or {})})
+                                "lift_task": layout.lift_task, **(extra or {})})
 
 
 def _read(path: Path) -> dict:
@@ -169,10 +169,10 @@ class _FingerModel:
 class CubeController:
     """A batched Markov policy ``obs [n, d] -> torques [n, 9]`` for one TriFinger task."""
 
-    def __init__(self, params: ControllerParams, layout, lift_task: bool) -> None:
+    def __init__(self, params: ControllerParams, layout: ObservationLayout) -> None:
         self.params = params
         self.layout = layout
-        self.lift_task = lift_task
+        self.lift_task = layout.lift_task
         self.model = _FingerModel()
         self.rest_tips = self.model.tip_positions(REST_JOINTS)
         #: each finger's direction from the arena's centre
@@ -185,7 +185,7 @@ class CubeController:
         self._rng = np.random.default_rng(params.noise_seed)
 
     def _goal(self, obs: np.ndarray) -> np.ndarray:
-        return goal_position(obs, self.layout, self.lift_task)
+        return goal_position(obs, self.layout)
 
     def contact_directions(self, cube: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """[n, 3 fingers, 2]: unit xy directions from the cube's centre to each contact (a
@@ -328,4 +328,7 @@ def load_controller(path: str | Path) -> CubeController:
                            "(written by write_controller)")
     layout = ObservationLayout({k: slice(*v) for k, v in doc["observation_layout"].items()},
                                int(doc["observation_size"]))
-    return CubeController(read_params(path), layout, bool(doc["lift_task"]))
+    if bool(doc["lift_task"]) != layout.lift_task:
+        raise MbbenchError(f"{path}: lift_task {doc['lift_task']} disagrees with its observation "
+                           "layout's goal keys")
+    return CubeController(read_params(path), layout)

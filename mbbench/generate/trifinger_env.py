@@ -77,11 +77,10 @@ class ObservationLayout:
         return "desired_goal/object_keypoints" in self.slices
 
 
-def goal_position(observations: np.ndarray, layout: ObservationLayout, lift_task: bool
-                  ) -> np.ndarray:
+def goal_position(observations: np.ndarray, layout: ObservationLayout) -> np.ndarray:
     """[n, 3] the goal's position: Push's, or the centre of the 8 keypoints of Lift's goal
     pose."""
-    if lift_task:
+    if layout.lift_task:
         return layout.take(observations, "desired_goal/object_keypoints").reshape(-1, 8, 3
                                                                                   ).mean(axis=1)
     return layout.take(observations, "desired_goal/object_position")
@@ -94,7 +93,7 @@ def cube_goal_distance(env: gym.Env, observation: np.ndarray) -> float:
     layout = env.unwrapped.layout
     rows = np.asarray(observation, dtype=np.float64)[None]
     cube = layout.take(rows, "camera_observation/object_position")
-    return float(np.linalg.norm((cube - goal_position(rows, layout, layout.lift_task))[0, :2]))
+    return float(np.linalg.norm((cube - goal_position(rows, layout))[0, :2]))
 
 
 def observation_layout(space: gym.spaces.Dict) -> ObservationLayout:
