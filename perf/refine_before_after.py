@@ -135,12 +135,11 @@ def main() -> None:
     offsets = [int(o) for o in args.stream_offset.split(",")]
     lines = args.out.read_text().splitlines() if args.out.exists() else []
     rows = [json.loads(line) for line in lines]
-    done = {(r["dataset"], r["seed"], r["stream_offset"]) for r in rows}
-    for dataset_id in dict.fromkeys(d for d, _ in runs):
+    done = {(r["dataset"], r["seed"], r.get("stream_offset", 0)) for r in rows}
+    todo = [(d, s, o) for d, s in runs for o in offsets if (d, s, o) not in done]
+    for dataset_id in dict.fromkeys(d for d, _, _ in todo):
         data = catalog.load_dataset(dataset_id)
-        for seed, offset in ((s, o) for d, s in runs if d == dataset_id for o in offsets):
-            if (dataset_id, seed, offset) in done:
-                continue
+        for seed, offset in ((s, o) for d, s, o in todo if d == dataset_id):
             extracted, took = extraction(dataset_id, data, seed, args.cache, stored)
             row = {"dataset": dataset_id, "seed": seed, "stream_offset": offset,
                    "k_true": int(np.unique(data.labels).size),
@@ -156,7 +155,8 @@ def main() -> None:
             rows.append(row)
             lines.append(json.dumps(row))
             write_text_atomic(args.out, "\n".join(lines) + "\n")  # a cut-off run keeps its rows
-    print(stream_table([r for r in rows if "k_true" in r], list(settings)))
+    print(stream_table([r for r in rows if "k_true" in r and "stream_offset" in r],
+                       list(settings)))
 
 
 if __name__ == "__main__":
