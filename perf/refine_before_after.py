@@ -133,28 +133,30 @@ def main() -> None:
     runs += [(d, s) for d in HARD_DATASETS for s in (0, 1, 2)] if args.hard else []
     runs = list(dict.fromkeys(runs))
     offsets = [int(o) for o in args.stream_offset.split(",")]
-    lines = args.out.read_text().splitlines() if args.out.exists() else []
-    rows = [json.loads(line) for line in lines]
+    rows = ([json.loads(line) for line in args.out.read_text().splitlines()]
+            if args.out.exists() else [])
     done = {(r["dataset"], r["seed"], r.get("stream_offset", 0)) for r in rows}
     todo = [(d, s, o) for d, s in runs for o in offsets if (d, s, o) not in done]
     for dataset_id in dict.fromkeys(d for d, _, _ in todo):
         data = catalog.load_dataset(dataset_id)
-        for seed, offset in ((s, o) for d, s, o in todo if d == dataset_id):
+        for seed in dict.fromkeys(s for d, s, _ in todo if d == dataset_id):
+            # one extraction per (dataset, seed), refined under every stream still to run
             extracted, took = extraction(dataset_id, data, seed, args.cache, stored)
-            row = {"dataset": dataset_id, "seed": seed, "stream_offset": offset,
-                   "k_true": int(np.unique(data.labels).size),
-                   "extraction": score(data.labels, extracted),
-                   "extraction_s": None if took is None else round(took, 1)}
-            for name, params in settings.items():
-                method = make_method("behaviour-aware-refined", json.loads(params))
-                start = time.perf_counter()
-                labels = method.continue_from_extraction(data, extracted, seed + offset)
-                row[name] = {**score(data.labels, labels),
-                             "s": round(time.perf_counter() - start, 1)}
-            print(json.dumps(row), flush=True)
-            rows.append(row)
-            lines.append(json.dumps(row))
-            write_text_atomic(args.out, "\n".join(lines) + "\n")  # a cut-off run keeps its rows
+            first = {"dataset": dataset_id, "seed": seed,
+                     "k_true": int(np.unique(data.labels).size),
+                     "extraction": score(data.labels, extracted),
+                     "extraction_s": None if took is None else round(took, 1)}
+            for offset in (o for d, s, o in todo if (d, s) == (dataset_id, seed)):
+                row = {**first, "stream_offset": offset}
+                for name, params in settings.items():
+                    method = make_method("behaviour-aware-refined", json.loads(params))
+                    start = time.perf_counter()
+                    labels = method.continue_from_extraction(data, extracted, seed + offset)
+                    row[name] = {**score(data.labels, labels),
+                                 "s": round(time.perf_counter() - start, 1)}
+                print(json.dumps(row), flush=True)
+                rows.append(row)
+                write_text_atomic(args.out, "".join(json.dumps(r) + "\n" for r in rows))
     print(stream_table([r for r in rows if "k_true" in r and "stream_offset" in r],
                        list(settings)))
 
